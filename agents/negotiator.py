@@ -65,12 +65,15 @@ __all__ = ["Negotiator", "NegotiatorConfig"]
 @dataclass(frozen=True)
 class NegotiatorConfig:
     """delta: demand shrink factor per own offer, in (0, 1); ea: settings of each search;
+    claim_ea: settings of each claim search under a horizon (warm-started, so smaller);
     mismatch_weight: weight of the others' claim mismatch; enumerate_limit: largest number of
     discrete offers searched exhaustively; memory: warm-start points kept per search purpose."""
 
     delta: float = 0.9
     ea: EAConfig = field(default_factory=lambda: EAConfig(pop_size=20, generations=15, elite=2,
                                                          mutation_rate=0.3, mutation_sigma=0.1))
+    claim_ea: EAConfig = field(default_factory=lambda: EAConfig(pop_size=16, generations=6, elite=2,
+                                                               mutation_rate=0.3, mutation_sigma=0.1))
     mismatch_weight: float = 1.0
     enumerate_limit: int = 50_000
     memory: int = 4
@@ -118,6 +121,12 @@ class Negotiator:
         self.searches = 0
         self.evaluations = 0
         self._candidates = None
+        self.claim_dims: dict[int, list[float]] = {}  # seat -> dim of its own part in each offer
+        self._own_claims: list[tuple[float, float]] = []  # (clock s, dim) of this seat's claims
+        self.claim_masks: dict[int, list[tuple[float, np.ndarray]]] = {}  # discrete: (clock, set)
+        self._claims_at: dict[float, tuple[np.ndarray | None, float, float]] = {}
+        self._slope: float | None = None
+        self._t_ideal: float | None = None
         if task.discrete:
             self._candidates = task.enumerate_offers(self.R, int(self.config.enumerate_limit))
 
@@ -132,12 +141,20 @@ class Negotiator:
         st = task.part_stats(full, self.R, self.seat, self.robot.position)
         return max(float(np.asarray(st.reward)[0]), 1e-9)
 
-    def evaluate(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(utility, feasible, dim) of this seat's part in each offer of X (pop, n)."""
+    def evaluate(self, X, deadline_s: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(utility, feasible, dim) of this seat's part in each offer of X (pop, n); a
+        ``deadline_s`` tighter than the task's own applies as an extra hard limit."""
+        u, ok, dim, _ = self._evaluate(X, deadline_s)
+        return u, ok, dim
+
+    def _evaluate(self, X, deadline_s: float | None = None):
         X = np.atleast_2d(np.asarray(X, dtype=float))
         stats = self.task.part_stats(X, self.R, self.seat, self.robot.position)
-        ev = evaluate_part(self.robot, stats, self.task.deadline_s)
-        return ev.utility, ev.feasible, np.asarray(stats.dim, dtype=float)
+        dl = self.task.deadline_s
+        if deadline_s is not None:
+            dl = deadline_s if dl is None else min(dl, deadline_s)
+        ev = evaluate_part(self.robot, stats, dl, getattr(self.task, "horizon_s", None))
+        return ev.utility, ev.feasible, np.asarray(stats.dim, dtype=float), ev.time_s
 
     def utility_of(self, offer) -> float:
         """Utility (value units) of this seat's part in ``offer``; -inf when unacceptable."""
@@ -168,7 +185,11 @@ class Negotiator:
         sh[others] = (total - target) * wts / wts.sum()
         return sh
 
-    def _search(self, purpose: str, target: float | None, use_claims: bool) -> tuple[np.ndarray, float]:
+    def _search(self, purpose: str, target: float | None, use_claims: bool, *, shares=None,
+                deadline_s: float | None = None, outside_weight: float = 2.0) -> tuple[np.ndarray, float]:
+        """Best offer for ``purpose`` (EA or complete search): own utility (under the extra
+        ``deadline_s``), the pinned ``target`` dim or the given ``shares``, and the mismatch
+        with the others' claims (module docstring); returns (offer, fitness)."""
         task, R, cfg = self.task, self.R, self.config
         total = task.total()
         claims = [(j, y) for j, y in self.claims.items() if j != self.seat] if use_claims else []
@@ -176,8 +197,10 @@ class Negotiator:
         claim_dims = [float(task.dims(y, R)[0, j]) for j, y in claims]
         first_masks = {j: task.labels(y, R)[0] == j for j, y in self.first_offers.items()} if use_claims else {}
         w = task.element_weights
-        shares = pin = None
-        if target is not None and task.divisible:
+        pin = None
+        if shares is not None:
+            pass
+        elif target is not None and task.divisible:
             if use_claims and R > 1 and total - target > 0:
                 shares = self._shares(target)
             else:
@@ -190,7 +213,7 @@ class Negotiator:
 
         def fitness(raw):
             X = to_offer(raw)
-            u, ok, dim = self.evaluate(X)
+            u, ok, dim = self.evaluate(X, deadline_s)
             f = -u / self._u_scale + np.where(ok, 0.0, 10.0)
             if target is not None and not task.divisible:
                 f = (f + 10.0 * np.abs(dim - target) / total
@@ -209,9 +232,17 @@ class Negotiator:
                     else:                    # last claim not given + items outside its first claim
                         fm = first_masks.get(j)
                         outside = dims[:, j] - (((lab == j) & fm[None, :]).astype(float) @ w) if fm is not None else 0.0
-                        f = f + cfg.mismatch_weight * (dj - ov + 2.0 * outside) / total
+                        f = f + cfg.mismatch_weight * (dj - ov + outside_weight * outside) / total
+                        if self.clocked:     # items given outside its last claim: mildly
+                            f = f + 0.5 * cfg.mismatch_weight * (dims[:, j] - ov) / total
             return f
 
+        return self._minimize(purpose, fitness, to_offer)
+
+    def _minimize(self, purpose: str, fitness, to_offer=np.atleast_2d, ea: EAConfig | None = None):
+        """Complete search over the enumerated discrete offers, else the EA warm-started from
+        this purpose's memory; returns (offer, fitness)."""
+        cfg = self.config
         self.searches += 1
         if self._candidates is not None:
             best_f, best = np.inf, None
@@ -224,14 +255,148 @@ class Negotiator:
             self.evaluations += len(self._candidates)
             return np.asarray(best, dtype=float), best_f
         init = self._memory.get(purpose)
-        res = minimize(fitness, task.search_bounds(R), self.rng, config=cfg.ea, init=init)
+        res = minimize(fitness, self.task.search_bounds(self.R), self.rng, config=ea or cfg.ea, init=init)
         self.evaluations += res.evaluations
         order = np.argsort(res.fitness, kind="stable")[: cfg.memory]
         self._memory[purpose] = np.vstack([res.x[None], res.population[order]])[: cfg.memory]
         return to_offer(res.x[None])[0], res.f
 
+    # ------------------------------------------------------------------ clocked claims
+    @property
+    def clocked(self) -> bool:
+        """True when the task has a public horizon: claims follow the clock H·δ^k."""
+        return getattr(self.task, "horizon_s", None) is not None
+
+    def clock(self, k: int | None = None) -> float:
+        """Seconds of work this seat's k-th own claim fits in (default: its next claim):
+        ``H · δ^k`` — the horizon, discounted by δ for every offer it made (the cost of delay)."""
+        k = self.k if k is None else k
+        return float(self.task.horizon_s) * self.config.delta ** k
+
+    def ideal_time(self) -> float:
+        """Finish time (s) of this robot's ideal part under the horizon: inf without an
+        operating cost (every unit finished before H adds value, so a claim at clock h
+        finishes at h), else the time of the best part found by search (0 if none pays)."""
+        if self.robot.cost_per_s <= 0:
+            return np.inf
+        if self._t_ideal is None:
+            x, _ = self._search("ideal", None, use_claims=False)
+            u, ok, _, t = self._evaluate(x)
+            self._t_ideal = float(t[0]) if ok[0] and u[0] > 0 else 0.0
+        return self._t_ideal
+
+    def _time_limit(self, h: float) -> float:
+        lim = min(h, self.robot.endurance_s, self.ideal_time())
+        if self.task.deadline_s is not None:
+            lim = min(lim, self.task.deadline_s)
+        return lim
+
+    def claim_at(self, h: float) -> tuple[np.ndarray | None, float, float]:
+        """(offer, utility, dim) of this seat's best part that it finishes within ``h`` seconds
+        (and its battery and the task's deadline): its claim at clock ``h``. (None, 0, 0) when
+        no such part pays."""
+        key = float(h)
+        if key in self._claims_at:
+            return self._claims_at[key]
+        lim = self._time_limit(h)
+        if lim <= 0:
+            self._claims_at[key] = (None, 0.0, 0.0)
+            return self._claims_at[key]
+        if self.task.divisible:
+            x = self._claim_divisible(lim)
+        else:
+            x, _ = self._search("claim", None, use_claims=False, deadline_s=lim * (1 + 1e-9))
+        u, ok, dim = self.evaluate(x, lim * (1 + 1e-6))
+        out = (x, float(u[0]), float(dim[0])) if ok[0] and u[0] > 0 and dim[0] > 0 else (None, 0.0, 0.0)
+        self._claims_at[key] = out
+        return out
+
+    def _claim_divisible(self, lim: float) -> np.ndarray:
+        """EA over part placements; for each, the own dim whose time is ``lim`` (secant steps
+        on this robot's own time model), so the search only places the part."""
+        task, R, seat = self.task, self.R, self.seat
+        total = task.total()
+        guess = self._own_claims[-1][1] if self._own_claims and self._own_claims[-1][1] > 0 else total
+
+        def time_of(raw, d):
+            X = task.canonical(raw, R, (seat, d))
+            return X, self._evaluate(X)[3]
+
+        def solve(raw):
+            raw = np.atleast_2d(raw)
+            da = np.full(len(raw), guess)
+            _, ta = time_of(raw, da)
+            if self._slope is None:              # seconds per unit dim, from two sizes once
+                _, tb = time_of(raw, 0.5 * da)
+                ok = ta - tb > 1e-12
+                self._slope = float(np.median(((ta - tb) / (0.5 * da))[ok])) if ok.any() else float(ta.max() / guess)
+            slope = max(self._slope, 1e-12)
+            d = np.clip(da + (lim - ta) / slope, 0.0, total)
+            X, t = time_of(raw, d)
+            d = np.clip(d - (t - lim) / slope, 0.0, total)
+            X, t = time_of(raw, d)
+            over = t > lim * (1 + 1e-9)
+            if over.any():                       # travel grew with the part: back off the rest
+                d = np.where(over, np.clip(d - (t - lim) / slope - 1e-9 * total, 0.0, total), d)
+                X, t = time_of(raw, d)
+            return X
+
+        def fitness(raw):
+            X = solve(raw)
+            u, ok, _ = self.evaluate(X, lim * (1 + 1e-6))
+            return -u / self._u_scale + np.where(ok, 0.0, 10.0)
+
+        return self._minimize("claim", fitness, solve, self.config.claim_ea)[0]
+
+    def supply(self, seat: int, h: float) -> float | None:
+        """Estimated dim seat ``seat`` would claim at clock ``h``, from its public offers: the
+        line through its last two claims (a claim finishing by h has dim r·(h − τ) for a robot
+        of rate r and start delay τ, linear in h), or proportional to h with one claim.
+        None before it has offered; for this seat, from its own claims."""
+        total = self.task.total()
+        if seat == self.seat:
+            hist = self._own_claims
+        else:
+            ds = self.claim_dims.get(seat, [])
+            hist = [(self.clock(k), d) for k, d in enumerate(ds)]
+        if not hist:
+            return None
+        hk, dk = hist[-1]
+        if len(hist) >= 2:
+            hp, dp = hist[-2]
+            if hp > hk and dk < dp < total * (1 - 1e-9):
+                return float(np.clip(dk + (dp - dk) / (hp - hk) * (h - hk), 0.0, total))
+        return float(np.clip(dk * h / hk, 0.0, total)) if hk > 0 else float(dk)
+
+    def _clocked_shares(self, h: float, own: float) -> np.ndarray:
+        """Dims of every part in this seat's offer at clock ``h`` (own claim ``own``): every
+        seat's claim at the common clock ``h*`` at which the claims exactly fill the task —
+        its own from its own claims, the others' estimated from their offers (:meth:`supply`).
+        Equal finish times: the makespan optimum when the estimates are exact. A seat whose
+        next claim is bigger (its clock is still above ``h*``) rejects, so agreement comes
+        once every clock has passed ``h*``. Before every seat has offered, the others share
+        the rest in proportion to their first claims (:meth:`_shares`)."""
+        R, total = self.R, self.task.total()
+        if any(self.supply(j, h) is None for j in range(R) if j != self.seat):
+            return self._shares(own)
+
+        def all_at(hh: float) -> np.ndarray:      # own supply runs through the claim just made
+            return np.array([self.supply(j, hh) for j in range(R)], dtype=float)
+
+        lo, hi = 0.0, h
+        while all_at(hi).sum() < total and hi < 1e6 * h:
+            lo, hi = hi, 2.0 * hi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if all_at(mid).sum() < total else (lo, mid)
+        v = all_at(hi)
+        return v * total / v.sum() if v.sum() > 0 else self._shares(own)
+
     def ideal_dim(self) -> float:
-        """d0: dim of this robot's ideal (highest-utility acceptable) part; 0 if none pays."""
+        """d0: dim of this robot's ideal (highest-utility acceptable) part; 0 if none pays.
+        With a horizon: its claim at the full horizon H."""
+        if self.clocked:
+            return self.claim_at(self.clock(0))[2]
         if self._d0 is None:
             x, _ = self._search("ideal", None, use_claims=False)
             u, ok, dim = self.evaluate(x)
@@ -246,7 +411,7 @@ class Negotiator:
         """dim(T) minus the others' first claims, once every other seat has offered (else 0):
         below it the rest of the team would have to take more than it ever asked for."""
         others = [j for j in range(self.R) if j != self.seat]
-        if not all(j in self.first_claims for j in others):
+        if self.clocked or not all(j in self.first_claims for j in others):
             return 0.0
         return max(self.task.total() - sum(self.first_claims[j] for j in others), 0.0)
 
@@ -254,11 +419,15 @@ class Negotiator:
         """The dim this seat claims in its k-th own offer (default: its next one):
         ``min(d0, max(δ^k · d0, floor_dim()))`` — the shrinking rule, stopped at the floor."""
         k = self.k if k is None else k
+        if self.clocked:
+            return self.claim_at(self.clock(k))[2]
         d0 = self.ideal_dim()
         return min(d0, max(self.config.delta ** k * d0, self.floor_dim()))
 
     def desired_utility(self) -> float:
         """Utility of the best part at its next demand (what it would claim next)."""
+        if self.clocked:
+            return self.claim_at(self.clock())[1]
         k = self.k
         d = self.demand(k)
         key = (k, d)
@@ -282,12 +451,19 @@ class Negotiator:
         if sender != self.seat:
             x = np.asarray(offer, dtype=float).copy()
             self.claims[int(sender)] = x
+            self.claim_dims.setdefault(int(sender), []).append(float(self.task.dims(x, self.R)[0, int(sender)]))
+            if self.task.discrete and self.clocked:     # (clock, set) of each of its claims
+                k = len(self.claim_dims[int(sender)]) - 1
+                self.claim_masks.setdefault(int(sender), []).append(
+                    (self.clock(k), self.task.labels(x, self.R)[0] == int(sender)))
             if int(sender) not in self.first_claims:
                 self.first_claims[int(sender)] = float(self.task.dims(x, self.R)[0, int(sender)])
                 self.first_offers[int(sender)] = x
 
     def propose(self) -> np.ndarray:
-        """This seat's next offer (claim dim δ^k·d0), then k += 1."""
+        """This seat's next offer (claim dim δ^k·d0, or its claim at clock H·δ^k), then k += 1."""
+        if self.clocked:
+            return self._propose_clocked()
         d = self.demand()
         if d > self.config.delta ** self.k * self.ideal_dim() * (1 + 1e-12):
             self._stuck += 1                         # held at the floor: concede in value instead
@@ -299,6 +475,56 @@ class Negotiator:
         self.k += 1
         self.claims[self.seat] = x.copy()
         return x
+
+    def _propose_clocked(self) -> np.ndarray:
+        h = self.clock()
+        xc, _, d = self.claim_at(h)
+        self._own_claims.append((h, d))
+        task = self.task
+        if task.divisible:
+            x, _ = self._search("propose", None, use_claims=True, shares=self._clocked_shares(h, d))
+        else:
+            x = self._propose_discrete(h, xc)
+            lab = task.labels(x, self.R)[0]
+            key = lab.tobytes()
+            self._proposed[key] = (lab, self._proposed.get(key, (lab, 0))[1] + 1)
+        self.k += 1
+        self.claims[self.seat] = x.copy()
+        return x
+
+    def _propose_discrete(self, h: float, xc: np.ndarray | None) -> np.ndarray:
+        """Offer at clock ``h`` for indivisible items: the assignment of least estimated
+        makespan in which this seat keeps its claim. Its own time is exact; another seat's
+        time for a set of items is bounded by the clocks of its public claims: the smallest
+        clock ``h_m`` whose claimed set contains the set (it said it finishes that set within
+        ``h_m``), ``2H`` for a set outside all its claims. Ties go to this seat's utility,
+        then to offers not made before."""
+        task, R, seat = self.task, self.R, self.seat
+        total, w = task.total(), task.element_weights
+        H = float(self.task.horizon_s)
+        mine = task.labels(xc, R)[0] == seat if xc is not None else np.zeros(len(w), bool)
+        others = [j for j in range(R) if j != seat]
+
+        def fitness(X):
+            X = np.atleast_2d(X)
+            lab = task.labels(X, R)
+            u, ok, _, t = self._evaluate(X)
+            f = -0.1 * u / self._u_scale + np.where(ok, 0.0, 10.0)
+            f = f + 10.0 * ((lab != seat) & mine[None, :]).astype(float) @ w / total
+            mk = np.where(ok, t, 0.0)
+            for j in others:
+                lj = lab == j
+                tj = np.where(lj.any(axis=1), 2.0 * H, 0.0)
+                for hm, mask in self.claim_masks.get(j, []):
+                    inside = ~(lj & ~mask[None, :]).any(axis=1)
+                    tj = np.where(inside, np.minimum(tj, np.where(lj.any(axis=1), hm, 0.0)), tj)
+                mk = np.maximum(mk, tj)
+            f = f + mk / H
+            for prev, times in self._proposed.values():
+                f = f + 1e-3 * times * np.all(lab == prev[None, :], axis=1)
+            return f
+
+        return self._minimize("propose", fitness)[0]
 
     def respond(self, offer, sender: int) -> bool:
         """Accept ``offer`` (from seat ``sender``) when its part is acceptable and worth at least

@@ -8,8 +8,11 @@ Choices where the seed and issue are silent:
 
 - ``power`` (W) is the robot's mean power draw while working or moving, so the energy of a
   sub-task is ``power * time``; it turns ``battery`` (J) into an endurance limit.
-- ``cost_per_s`` (value units per second) prices the robot's time, so that utility = reward
-  (value units) - ``cost_per_s`` * time. Robots of one team share value units.
+- ``cost_per_s`` (value units per second) is an optional operating cost, so that utility =
+  discounted reward - ``cost_per_s`` * time (:mod:`agents.utility`). It defaults to 0: time is
+  priced by the decline of the task's value over its public horizon, and a positive cost
+  prices out every robot whose coverage rate times the value per m² is below it (issue 12).
+  Robots of one team share value units.
 - Missing ``battery`` / ``payload`` mean "no limit" (``inf``).
 - Skills are free-form lower-case names (e.g. ``"fly"`` lets a robot reach relay points above
   the ground; ``"camera"``); a task part that needs a skill the robot lacks is unacceptable.
@@ -52,7 +55,7 @@ class Robot:
     name: unique id; position: (x, y) start point in m; speed: m/s; sensor_width: width of the
     swath its sensor covers while moving, m (coverage rate = speed * sensor_width, m^2/s);
     battery: usable energy, J; power: mean draw, W; payload: heaviest load it can carry, kg;
-    skills: names of skills it has; cost_per_s: price of its time, value units per s;
+    skills: names of skills it has; cost_per_s: operating cost, value units per s (default 0);
     figures: measured figures of its skills (see module docstring); has_footprint: whether it
     carries a footprint sensor (parts that sweep an area need one).
     """
@@ -65,7 +68,7 @@ class Robot:
     power: float = 100.0
     payload: float = math.inf
     skills: frozenset[str] = field(default_factory=frozenset)
-    cost_per_s: float = 1.0
+    cost_per_s: float = 0.0
     figures: tuple[SkillFigure, ...] = ()
     has_footprint: bool = True
 
@@ -81,7 +84,13 @@ class Robot:
         object.__setattr__(self, "battery", _positive(f"{self.name!r} battery", self.battery, allow_inf=True))
         object.__setattr__(self, "power", _positive(f"{self.name!r} power", self.power))
         object.__setattr__(self, "payload", _positive(f"{self.name!r} payload", self.payload, allow_inf=True))
-        object.__setattr__(self, "cost_per_s", _positive(f"{self.name!r} cost_per_s", self.cost_per_s))
+        try:
+            cps = float(self.cost_per_s)
+        except (TypeError, ValueError):
+            raise TypeError(f"robot {self.name!r} cost_per_s must be a number, got {self.cost_per_s!r}") from None
+        if not (math.isfinite(cps) and cps >= 0):
+            raise ValueError(f"robot {self.name!r} cost_per_s must be a finite number >= 0, got {self.cost_per_s!r}")
+        object.__setattr__(self, "cost_per_s", cps)
         skills = self.skills
         if isinstance(skills, str) or not all(isinstance(s, str) for s in skills):
             raise TypeError(f"robot {self.name!r}: skills must be a list of names, got {skills!r}")

@@ -6,9 +6,32 @@ into time, energy and utility with its private capabilities (``agents.robot.Robo
 
     time    = (travel_m + path_m) / speed + sweep_m2 / (speed * sensor_width)      [s]
     energy  = power * time                                                          [J]
-    utility = reward - cost_per_s * time                                            [value]
+    utility = reward · D(t) - cost_per_s * time                                     [value]
 
-(the issue's coverage time = travel time + area / (speed * sensor width)). A part is
+(the issue's coverage time = travel time + area / (speed * sensor width)).
+
+**Time-discounted value (issue 12).** With a public mission *horizon* ``H`` (s, part of the
+task's public data), a unit of work is worth ``value · max(0, 1 − t/H)`` where ``t`` is when
+this robot finishes it — a linear decline over the mission horizon, the time-discounted
+reward device of multi-robot allocation (CBBA scores bundles with ``λ^t``) and the reading of
+Rubinstein's δ as the cost of delay. Work accrues uniformly from the robot's arrival
+``t_a = travel_m / speed`` to its finish ``t_e`` (the time above), so the reward is
+``reward · D(t_a, t_e)`` with ``D`` the mean of ``max(0, 1 − t/H)`` over ``[t_a, t_e]``
+(closed form in :func:`discount_factor`). Exact for sweeping at a constant rate; for tours
+and round trips it takes the robot's value accrual as uniform in time (a documented
+approximation). ``H = None`` keeps the undiscounted value (``D = 1``).
+
+*Why capability shapes the ideal claim.* For an area ``a`` swept at coverage rate ``c``
+after a travel time ``τ = d / v``: ``t_e = τ + a / c`` and, before ``H``, the reward is
+``V a (1 − (2τ + a/c) / (2H))``, whose derivative in ``a`` is the marginal unit's value
+``V (1 − t_e / H)``. With time priced only by the decline (``cost_per_s = 0``, the default),
+the ideal claim is every unit the robot finishes before ``H``: ``a* = c (H − τ)``, which
+grows with the coverage rate ``c`` and shrinks with the distance ``d`` (through ``τ``). A
+robot is never priced out of work it can reach before the horizon, whatever its speed: the
+mission hauler sweeping 0.96 m²/s at 1 value/m² against 1 value/s lost money on every m² under
+the old reward-minus-cost model (issue 12) and claimed nothing. An operating cost
+``cost_per_s = k > 0`` still works and moves the ideal finish to ``H (1 − k / (V c))``; it
+prices a robot out when ``V c <= k``, which is why it is opt-in. A part is
 *unacceptable* (``feasible = False``) when it breaks a hard limit: energy > battery, time >
 the task's deadline, an object heavier than the payload, a skill the robot lacks, or a rule of
 the task itself (``PartStats.feasible``). An empty part (dim 0) costs nothing and is always
@@ -36,7 +59,7 @@ import numpy as np
 
 from agents.robot import Robot
 
-__all__ = ["PartStats", "Evaluation", "evaluate_part", "skill_time"]
+__all__ = ["PartStats", "Evaluation", "evaluate_part", "skill_time", "discount_factor"]
 
 
 @dataclass
@@ -88,16 +111,37 @@ class Evaluation:
     feasible: np.ndarray
 
 
-def evaluate_part(robot: Robot, stats: PartStats, deadline_s: float | None = None) -> Evaluation:
-    """Time, energy, utility and hard-limit check of ``robot`` doing each candidate part."""
+def discount_factor(t_start, t_end, horizon_s: float | None) -> np.ndarray:
+    """Mean of ``max(0, 1 − t / H)`` over ``t`` uniform in ``[t_start, t_end]`` (s), elementwise;
+    the value share kept by work done over that interval under the linear decline to the
+    horizon ``H``. ``t_end == t_start`` gives the point value; ``H = None`` gives 1."""
+    a = np.asarray(t_start, dtype=float)
+    b = np.maximum(np.asarray(t_end, dtype=float), a)
+    if horizon_s is None:
+        return np.ones(np.broadcast(a, b).shape)
+    x, y = a / horizon_s, b / horizon_s
+    span = y - x
+    before = 1.0 - 0.5 * (x + y)                                  # wholly before H
+    straddle = 0.5 * np.square(np.maximum(1.0 - x, 0.0)) / np.where(span > 0, span, 1.0)
+    point = np.maximum(1.0 - x, 0.0)
+    return np.where(span <= 0, point, np.where(y <= 1.0, before, np.where(x >= 1.0, 0.0, straddle)))
+
+
+def evaluate_part(robot: Robot, stats: PartStats, deadline_s: float | None = None,
+                  horizon_s: float | None = None) -> Evaluation:
+    """Time, energy, utility and hard-limit check of ``robot`` doing each candidate part;
+    ``horizon_s`` (the task's public horizon) discounts the reward (module docstring)."""
     dim = np.asarray(stats.dim, dtype=float)
     empty = dim <= 0
-    t = (np.asarray(stats.travel_m) + np.asarray(stats.path_m)) / robot.speed \
-        + np.asarray(stats.sweep_m2) / robot.coverage_rate
+    travel_t = np.asarray(stats.travel_m, dtype=float) / robot.speed
+    t = travel_t + np.asarray(stats.path_m) / robot.speed + np.asarray(stats.sweep_m2) / robot.coverage_rate
     st, can = skill_time(robot, stats.skill_uses, len(dim))
     t = np.where(empty, 0.0, t + st)
     e = robot.power * t
-    u = np.where(empty, 0.0, np.asarray(stats.reward, dtype=float) - robot.cost_per_s * t)
+    reward = np.asarray(stats.reward, dtype=float)
+    if horizon_s is not None:
+        reward = reward * discount_factor(np.minimum(travel_t, t), t, horizon_s)
+    u = np.where(empty, 0.0, reward - robot.cost_per_s * t)
     ok = e <= robot.battery * (1 + 1e-12)
     if deadline_s is not None:
         ok &= t <= deadline_s * (1 + 1e-12)

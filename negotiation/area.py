@@ -60,8 +60,9 @@ class AreaTask(SweepTask):
     phi_range = (0.0, 2.0 * np.pi)
 
     def __init__(self, polygon, *, value_per_m2: float = 1.0, deadline_s: float | None = None,
+                 horizon_s: float | None = None,
                  n_samples: int = 1600) -> None:
-        super().__init__(deadline_s=deadline_s)
+        super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
         try:
             v = np.asarray(polygon, dtype=float)
         except (TypeError, ValueError):

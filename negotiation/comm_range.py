@@ -26,8 +26,9 @@ class CommRangeTask(DiscreteTask):
     type = "comm_range"
     dim_unit = "relays"
 
-    def __init__(self, relays, *, value_per_relay: float = 10.0, deadline_s: float | None = None) -> None:
-        super().__init__(deadline_s=deadline_s)
+    def __init__(self, relays, *, value_per_relay: float = 10.0, deadline_s: float | None = None,
+                 horizon_s: float | None = None) -> None:
+        super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
         try:
             a = np.asarray(relays, dtype=float)
         except (TypeError, ValueError):

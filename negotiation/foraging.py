@@ -29,8 +29,9 @@ class ForagingTask(DiscreteTask):
     type = "foraging"
     dim_unit = "value"
 
-    def __init__(self, objects, *, deadline_s: float | None = None, skill: str | None = None) -> None:
-        super().__init__(deadline_s=deadline_s)
+    def __init__(self, objects, *, deadline_s: float | None = None,
+                 horizon_s: float | None = None, skill: str | None = None) -> None:
+        super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
         self.skill = None if skill is None else skill_spec(skill).name
         try:
             o = np.asarray(objects, dtype=float)

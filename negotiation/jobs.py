@@ -59,8 +59,9 @@ class JobsTask(DiscreteTask):
     type = "jobs"
     dim_unit = "value"
 
-    def __init__(self, jobs, *, deadline_s: float | None = None) -> None:
-        super().__init__(deadline_s=deadline_s)
+    def __init__(self, jobs, *, deadline_s: float | None = None,
+                 horizon_s: float | None = None) -> None:
+        super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
         if isinstance(jobs, Mapping) or not hasattr(jobs, "__len__") or len(jobs) < 1:
             raise ValueError("jobs must be a non-empty list of job tables")
         M = len(jobs)

@@ -26,8 +26,9 @@ class PerimeterTask(SweepTask):
     phi_range = (0.0, 1.0)
 
     def __init__(self, curve, *, value_per_m: float = 1.0, deadline_s: float | None = None,
+                 horizon_s: float | None = None,
                  n_samples: int = 720) -> None:
-        super().__init__(deadline_s=deadline_s)
+        super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
         try:
             v = np.asarray(curve, dtype=float)
         except (TypeError, ValueError):

@@ -12,7 +12,8 @@ the sweep (seat with the smallest key first; ties broken by seat index). Random-
 offer is a disjoint cover.
 
 The search space replaces ``f`` by unnormalised weights ``w`` in [0, 1]; :meth:`canonical`
-normalises them and, with ``pin=(i, d)``, sets ``f_i = d / dim(T)`` exactly and scales the
+normalises them and, with ``pin=(i, d)`` (``d`` a number or one per search point), sets
+``f_i = d / dim(T)`` exactly and scales the
 other weights to fill ``1 - f_i``; with ``shares`` it sets all fractions at once.
 """
 
@@ -56,13 +57,14 @@ class SweepTask(Task):
             f = np.where(s > 0, w / np.where(s > 0, s, 1.0), 1.0 / R)
         else:
             i, d = pin
-            fi = float(np.clip(d / self.total(), 0.0, 1.0))
+            fi = np.clip(np.asarray(d, dtype=float) / self.total(), 0.0, 1.0)
+            fi = np.broadcast_to(fi.reshape(-1, 1) if fi.ndim else fi, (len(X), 1))
             others = np.delete(np.arange(R), i)
             wo = w[:, others]
             so = wo.sum(axis=1, keepdims=True)
             fo = np.where(so > 0, wo / np.where(so > 0, so, 1.0), 1.0 / max(R - 1, 1)) * (1.0 - fi)
             f = np.empty_like(w)
-            f[:, i] = fi if R > 1 else 1.0
+            f[:, i] = fi[:, 0] if R > 1 else 1.0
             f[:, others] = fo
         X[:, 1:1 + R] = f
         return X
@@ -113,7 +115,12 @@ class SweepTask(Task):
         A non-empty part too thin to hold an element falls back to the nearest element of the
         whole task (documented approximation, below one sample spacing in extent)."""
         d = np.hypot(points[:, 0] - position[0], points[:, 1] - position[1])
-        lab = self.labels(X, R)
-        mine = np.where(lab == i, d[None, :], np.inf).min(axis=1)
+        X = np.atleast_2d(X)
+        coords, cuts = self._element_coords(X, R)          # part i only: between its two cuts
+        p = np.argmax(self.order(X, R) == i, axis=1)
+        edges = np.concatenate([np.full((len(X), 1), -np.inf), cuts, np.full((len(X), 1), np.inf)], axis=1)
+        lo = np.take_along_axis(edges, p[:, None], 1)
+        hi = np.take_along_axis(edges, p[:, None] + 1, 1)
+        mine = np.where((coords >= lo) & (coords < hi), d[None, :], np.inf).min(axis=1)
         mine = np.where(np.isfinite(mine), mine, d.min())
         return np.where(self.dims(X, R)[:, i] > 0, mine, 0.0)

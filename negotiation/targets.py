@@ -53,8 +53,9 @@ class TargetPointsTask(DiscreteTask):
     dim_unit = "points"
 
     def __init__(self, points, *, value_per_point: float = 10.0, deadline_s: float | None = None,
+                 horizon_s: float | None = None,
                  skill: str | None = None, uses_per_point: int = 1) -> None:
-        super().__init__(deadline_s=deadline_s)
+        super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
         self.skill = None if skill is None else skill_spec(skill).name
         if isinstance(uses_per_point, bool) or not isinstance(uses_per_point, (int, np.integer)) or uses_per_point < 1:
             raise ValueError(f"uses_per_point must be an integer >= 1, got {uses_per_point!r}")

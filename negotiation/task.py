@@ -16,6 +16,10 @@ Modelling choices (the slides do not fix them):
   with part ``j`` of offer Y is the weight of the elements both give to those robots. For
   discrete tasks this is exact; for areas and arcs it is accurate to one sample spacing,
   while dims themselves are exact (see :mod:`negotiation.area`).
+- **Deadline and horizon** (public). ``deadline_s`` is an optional hard limit (a part that
+  takes longer is unacceptable); ``horizon_s`` is the mission horizon over which the value of
+  work declines linearly to zero (:mod:`agents.utility`): what makes time matter, and so what
+  turns each robot's private speed and position into a claim of its own size.
 - **Search space vs offers.** ``search_bounds`` is the box an EA explores; ``canonical`` maps a
   search point to a valid offer (e.g. normalises area fractions), optionally *pinning* one
   seat's dim to a target so the shrinking rule dim(T(t)) = δ·dim(T(t-1)) holds exactly where
@@ -72,8 +76,9 @@ class Task(ABC):
     #: unit of dim(.) for reports
     dim_unit: ClassVar[str] = ""
 
-    def __init__(self, *, deadline_s: float | None = None) -> None:
+    def __init__(self, *, deadline_s: float | None = None, horizon_s: float | None = None) -> None:
         self.deadline_s = _optional_positive("deadline_s", deadline_s)
+        self.horizon_s = _optional_positive("horizon_s", horizon_s)
 
     # --- parameterisation -------------------------------------------------------------
     @abstractmethod
@@ -155,7 +160,7 @@ class Task(ABC):
 
     def to_json(self) -> dict:
         """The task's public data (JSON-able)."""
-        return {"type": self.type, "deadline_s": self.deadline_s}
+        return {"type": self.type, "deadline_s": self.deadline_s, "horizon_s": self.horizon_s}
 
 
 class DiscreteTask(Task):

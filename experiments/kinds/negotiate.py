@@ -92,7 +92,7 @@ class RobotSpec(StrictModel):
     power: float = Field(100.0, gt=0, description="mean power draw, W")
     payload: float | None = Field(None, gt=0, description="heaviest load, kg (none = no limit)")
     skills: list[str] = Field(default_factory=list)
-    cost_per_s: float = Field(1.0, gt=0, description="price of the robot's time, value units per s")
+    cost_per_s: float = Field(0.0, ge=0, description="operating cost, value units per s (time is priced by the task's horizon)")
 
     @field_validator("position")
     @classmethod

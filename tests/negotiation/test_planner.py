@@ -78,7 +78,7 @@ def test_area_plan_uses_coverage_rates_and_travel_delays():
 def test_discrete_plan_is_the_true_optimum_by_direct_loop():
     objs = [[5, 0, 10], [0, 8, 10], [-6, 1, 10], [3, 3, 10], [9, 9, 10]]
     task = ForagingTask(objs)
-    robots = [Robot("a", (0, 0), speed=1.0), Robot("b", (10, 10), speed=2.0, cost_per_s=3.0)]
+    robots = [Robot("a", (0, 0), speed=1.0, cost_per_s=1.0), Robot("b", (10, 10), speed=2.0, cost_per_s=3.0)]
     plan = centralized_plan(task, robots)
     best_T = best_c = np.inf
     for owners in itertools.product(range(2), repeat=len(objs)):

@@ -191,7 +191,7 @@ def test_builtin_negotiator_never_accepts_a_loss_making_part():
     import dataclasses
 
     task = AreaTask([[0, 0], [60, 0], [60, 40], [0, 40]])
-    far = dataclasses.replace(team(2)[0], position=(500.0, 500.0))   # travel eats the reward
+    far = dataclasses.replace(team(2)[0], position=(500.0, 500.0), cost_per_s=1.0)  # travel eats the reward
     agent = Negotiator(far, task, 0, 2, np.random.default_rng(0), dataclasses.replace(FAST, delta=0.5))
     agent.k = 6                                            # far down its concession path
     assert agent.desired_utility() < 0                     # its next demand is itself a loss
