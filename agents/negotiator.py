@@ -127,6 +127,8 @@ class Negotiator:
         self._claims_at: dict[float, tuple[np.ndarray | None, float, float]] = {}
         self._slope: float | None = None
         self._t_ideal: float | None = None
+        self._ck = 0                                 # clock index of the next claim
+        self._pace: float | None = None
         if task.discrete:
             self._candidates = task.enumerate_offers(self.R, int(self.config.enumerate_limit))
 
@@ -270,8 +272,12 @@ class Negotiator:
     def clock(self, k: int | None = None) -> float:
         """Seconds of work this seat's k-th own claim fits in (default: its next claim):
         ``H · δ^k`` — the horizon, discounted by δ for every offer it made (the cost of delay)."""
-        k = self.k if k is None else k
+        k = self._next_index() if k is None else k
         return float(self.task.horizon_s) * self.config.delta ** k
+
+    def _next_index(self) -> int:
+        """Clock index of this seat's next claim."""
+        return self._ck
 
     def ideal_time(self) -> float:
         """Finish time (s) of this robot's ideal part under the horizon: inf without an
@@ -368,6 +374,43 @@ class Negotiator:
                 return float(np.clip(dk + (dp - dk) / (hp - hk) * (h - hk), 0.0, total))
         return float(np.clip(dk * h / hk, 0.0, total)) if hk > 0 else float(dk)
 
+    def _fill_clock(self, h: float) -> float | None:
+        """The common clock ``h*`` at which the claims (every seat's :meth:`supply`) exactly
+        fill the task; None before every seat has offered."""
+        R, total = self.R, self.task.total()
+        if any(self.supply(j, h) is None for j in range(R)):
+            return None
+
+        def filled(hh: float) -> float:
+            return float(sum(self.supply(j, hh) for j in range(R)))
+
+        lo, hi = 0.0, h
+        while filled(hi) < total and hi < 1e6 * h:
+            lo, hi = hi, 2.0 * hi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if filled(mid) < total else (lo, mid)
+        return hi
+
+    def pace(self) -> float:
+        """The team's pace for indivisible items as this seat sees it from the public claims:
+        the fill clock (:meth:`_fill_clock`, where everybody's claim lines add up to the
+        task) at its last claim's clock, frozen once its own clock has gone below it (claims
+        made under the pace shrink towards nothing and no longer tell it). A part that would
+        take this robot longer than the pace (with a δ step of slack per own offer made below
+        it) makes it the bottleneck, and it rejects it. The horizon before the claims are known."""
+        if self._pace is not None:
+            return self._pace
+        if not self._own_claims:
+            return float(self.task.horizon_s)
+        h = self._own_claims[-1][0]
+        hf = self._fill_clock(h)
+        if hf is None:
+            return float(self.task.horizon_s)
+        if h < hf:
+            self._pace = hf
+        return hf
+
     def _clocked_shares(self, h: float, own: float) -> np.ndarray:
         """Dims of every part in this seat's offer at clock ``h`` (own claim ``own``): every
         seat's claim at the common clock ``h*`` at which the claims exactly fill the task —
@@ -376,21 +419,11 @@ class Negotiator:
         next claim is bigger (its clock is still above ``h*``) rejects, so agreement comes
         once every clock has passed ``h*``. Before every seat has offered, the others share
         the rest in proportion to their first claims (:meth:`_shares`)."""
-        R, total = self.R, self.task.total()
-        if any(self.supply(j, h) is None for j in range(R) if j != self.seat):
+        hs = self._fill_clock(h)
+        if hs is None:
             return self._shares(own)
-
-        def all_at(hh: float) -> np.ndarray:      # own supply runs through the claim just made
-            return np.array([self.supply(j, hh) for j in range(R)], dtype=float)
-
-        lo, hi = 0.0, h
-        while all_at(hi).sum() < total and hi < 1e6 * h:
-            lo, hi = hi, 2.0 * hi
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if all_at(mid).sum() < total else (lo, mid)
-        v = all_at(hi)
-        return v * total / v.sum() if v.sum() > 0 else self._shares(own)
+        v = np.array([self.supply(j, hs) for j in range(self.R)], dtype=float)
+        return v * self.task.total() / v.sum() if v.sum() > 0 else self._shares(own)
 
     def ideal_dim(self) -> float:
         """d0: dim of this robot's ideal (highest-utility acceptable) part; 0 if none pays.
@@ -427,7 +460,8 @@ class Negotiator:
     def desired_utility(self) -> float:
         """Utility of the best part at its next demand (what it would claim next)."""
         if self.clocked:
-            return self.claim_at(self.clock())[1]
+            u = self.claim_at(self.clock())[1]
+            return u * self.config.delta ** self._stuck if u > 0 else u
         k = self.k
         d = self.demand(k)
         key = (k, d)
@@ -477,7 +511,11 @@ class Negotiator:
         return x
 
     def _propose_clocked(self) -> np.ndarray:
-        h = self.clock()
+        i = self._next_index()
+        self._ck = i + 1
+        h = self.clock(i)
+        if self.task.discrete and h < self.pace():
+            self._stuck += 1                         # below the team's pace: concede in time too
         xc, _, d = self.claim_at(h)
         self._own_claims.append((h, d))
         task = self.task
@@ -495,9 +533,9 @@ class Negotiator:
     def _propose_discrete(self, h: float, xc: np.ndarray | None) -> np.ndarray:
         """Offer at clock ``h`` for indivisible items: the assignment of least estimated
         makespan in which this seat keeps its claim. Its own time is exact; another seat's
-        time for a set of items is bounded by the clocks of its public claims: the smallest
-        clock ``h_m`` whose claimed set contains the set (it said it finishes that set within
-        ``h_m``), ``2H`` for a set outside all its claims. Ties go to this seat's utility,
+        time for a set ``S`` is estimated from its public claims: ``h_m · dim(S) / dim(S_m)``
+        for the claims ``S_m ⊇ S`` (it said it finishes ``S_m`` within ``h_m``), the smallest
+        such; ``2H`` for a set outside all its claims. Ties go to this seat's utility,
         then to offers not made before."""
         task, R, seat = self.task, self.R, self.seat
         total, w = task.total(), task.element_weights
@@ -514,10 +552,14 @@ class Negotiator:
             mk = np.where(ok, t, 0.0)
             for j in others:
                 lj = lab == j
-                tj = np.where(lj.any(axis=1), 2.0 * H, 0.0)
+                dj = lj.astype(float) @ w
+                tj = np.where(dj > 0, 2.0 * H, 0.0)
                 for hm, mask in self.claim_masks.get(j, []):
+                    dm = float(mask @ w)
+                    if dm <= 0:
+                        continue
                     inside = ~(lj & ~mask[None, :]).any(axis=1)
-                    tj = np.where(inside, np.minimum(tj, np.where(lj.any(axis=1), hm, 0.0)), tj)
+                    tj = np.where(inside, np.minimum(tj, hm * dj / dm), tj)
                 mk = np.maximum(mk, tj)
             f = f + mk / H
             for prev, times in self._proposed.values():
@@ -533,4 +575,8 @@ class Negotiator:
         if not np.isfinite(u):
             return False
         tol = 1e-9 * self._u_scale
+        if self.clocked and self.task.discrete:     # not the team's bottleneck
+            t = float(self._evaluate(offer)[3][0])
+            if t > self.pace() * self.config.delta ** -(1 + self._stuck) * (1 + 1e-9):
+                return False
         return bool(u >= -tol and u >= self.desired_utility() - tol)  # never a loss-making part
