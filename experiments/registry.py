@@ -73,6 +73,7 @@ class StrictModel(BaseModel):
 
 RunFn = Callable[[Any, int, "SeedLog"], dict]
 PlotFn = Callable[[list["RunData"], Path], list[Path]]
+AggregateFn = Callable[[Any, dict[int, dict]], dict]
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,9 @@ class Kind:
     ``run(config, seed, log)`` runs one seed, writes records with ``log.record(...)`` and
     returns the seed's summary figures (a JSON-able dict). ``resumable`` kinds save
     checkpoints with ``log.save_checkpoint`` and call ``log.load_checkpoint`` at start.
-    ``plot(runs, out_dir)`` writes PNGs and returns their paths.
+    ``plot(runs, out_dir)`` writes PNGs and returns their paths. ``aggregate(config,
+    per_seed)`` (optional) returns cross-seed figures of the kind's own (medians, percentiles,
+    counts by group) that the runner adds to ``summary.json`` next to the generic means.
     """
 
     name: str
@@ -91,6 +94,7 @@ class Kind:
     description: str
     plot: PlotFn | None = None
     resumable: bool = False
+    aggregate: AggregateFn | None = None
 
 
 _KINDS: dict[str, Kind] = {}

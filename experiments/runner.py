@@ -148,7 +148,11 @@ def _execute(rd: RunDir, kind: Kind, cfg: ExperimentConfig, seeds: list[int],
                     figures = kind.run(cfg, seed, log)
                     rd.write_seed_result(seed, figures)
         finished = rd.finished_seeds()
-        atomic_write_json(rd.summary_path, summarise({s: finished[s] for s in cfg.seeds}))
+        per_seed = {s: finished[s] for s in cfg.seeds}
+        summary = summarise(per_seed)
+        if kind.aggregate is not None:
+            summary.update(kind.aggregate(cfg, per_seed))
+        atomic_write_json(rd.summary_path, summary)
     except KeyboardInterrupt:
         rd.set_status("interrupted")
         raise

@@ -34,6 +34,7 @@ bundled areas without deadline).
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from pathlib import Path
@@ -47,6 +48,8 @@ from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 
 TASK_DATA = {"area": "polygon", "foraging": "objects", "target_points": "points",
              "perimeter": "curve", "comm_range": "relays"}
+PLANNER_MAX_ASSIGNMENTS = 2_000_000   # negotiation.centralized_plan's default max_assignments
+STARVED_SHARE = 0.05                 # "the plan gives it >= 5 % of the work"
 VALUE_KW = {"area": "value_per_m2", "perimeter": "value_per_m", "target_points": "value_per_point",
             "comm_range": "value_per_relay"}
 
@@ -61,6 +64,8 @@ class TaskSpec(StrictModel):
     relays: list[list[float]] | None = Field(None, description="comm_range: [[x, y, z, r], ...], m")
     deadline: float | None = Field(None, gt=0, description="mission deadline, s (hard limit; it shapes the opening claims)")
     value: float | None = Field(None, gt=0, description="reward per unit dim (not for foraging)")
+    horizon: float | None = Field(None, gt=0, description="mission horizon, s, over which the value of "
+                                  "work declines (passed as `horizon_s` where the task type takes it)")
 
     @model_validator(mode="after")
     def _data_matches_type(self):
@@ -80,7 +85,20 @@ class TaskSpec(StrictModel):
         kw = {TASK_DATA[self.type]: getattr(self, TASK_DATA[self.type]), "deadline_s": self.deadline}
         if self.value is not None:
             kw[VALUE_KW[self.type]] = self.value
+        if self.horizon is not None and takes_horizon(self.type):
+            kw["horizon_s"] = self.horizon
         return make_task(self.type, **kw)
+
+
+def takes_horizon(task_type: str) -> bool:
+    """Whether the task type's constructor accepts ``horizon_s`` (checked at build time: the
+    mission horizon is being added to the tasks separately; until then it is not passed)."""
+    from negotiation import TASK_TYPES
+
+    try:
+        return "horizon_s" in inspect.signature(TASK_TYPES[task_type].__init__).parameters
+    except (KeyError, TypeError, ValueError):
+        return False
 
 
 class RobotSpec(StrictModel):
@@ -115,11 +133,89 @@ def _default_robots() -> list[RobotSpec]:
             RobotSpec(name="slow", position=[60.0, 40.0], speed=1.0, sensor_width=2.0)]
 
 
+RANDOM_TYPES = ("area", "foraging", "target_points", "perimeter")
+
+
+def _ordered_pair(v: list, *, low_min: float, strict: bool, what: str) -> list:
+    """``v`` must be ``[low, high]``, finite, ``low <= high`` and ``low`` above ``low_min``."""
+    if len(v) != 2 or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"must be [low, high] with two finite numbers, got {v}")
+    lo, hi = v
+    bad_low = lo <= low_min if strict else lo < low_min
+    if bad_low:
+        raise ValueError(f"low must be {'>' if strict else '>='} {low_min:g} ({what}), got {v}")
+    if lo > hi:
+        raise ValueError(f"must be ordered [low, high] with low <= high, got {v}")
+    return v
+
+
+class RandomSpec(StrictModel):
+    """A random instance set: each seed draws one task and team (:func:`negotiation.instances.
+    random_instance`); seed ``s`` gets task type ``task_types[s % len(task_types)]``."""
+
+    task_types: list[Literal["area", "foraging", "target_points", "perimeter"]] = Field(
+        default_factory=lambda: list(RANDOM_TYPES), min_length=1,
+        description="task types, cycled over the seeds")
+    robots: list[int] = Field(default_factory=lambda: [2, 6],
+                              description="team size [low, high], inclusive; 2 <= low <= high <= 10")
+    speed: list[float] = Field(default_factory=lambda: [0.5, 3.0], description="robot speeds [low, high], m/s")
+    sensor_width: list[float] = Field(default_factory=lambda: [0.5, 3.0],
+                                      description="sensor widths [low, high], m")
+    size: list[float] = Field(default_factory=lambda: [20.0, 60.0],
+                              description="task radius / half-width [low, high], m")
+    items: list[int] = Field(default_factory=lambda: [3, 8],
+                             description="objects / points [low, high] (capped so R^M <= enumerate_limit)")
+    mass: list[float] | None = Field(None, description="foraging object masses [low, high], kg (none = no masses)")
+    far_fraction: float = Field(0.2, ge=0, le=1, description="probability that a robot starts far away (3-8 sizes)")
+    horizon: float = Field(1800.0, gt=0, description="mission horizon of every task, s (passed where the "
+                                                     "task type takes `horizon_s`)")
+
+    @field_validator("task_types")
+    @classmethod
+    def _distinct_types(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError(f"task types must be distinct, got {v}")
+        return v
+
+    @field_validator("robots")
+    @classmethod
+    def _team_range(cls, v: list[int]) -> list[int]:
+        _ordered_pair(v, low_min=2, strict=False, what="a negotiation needs at least 2 robots")
+        if v[1] > 10:
+            raise ValueError(f"high must be <= 10, got {v}")
+        return v
+
+    @field_validator("items")
+    @classmethod
+    def _items_range(cls, v: list[int]) -> list[int]:
+        return _ordered_pair(v, low_min=1, strict=False, what="at least one object or point")
+
+    @field_validator("speed", "sensor_width", "size", "mass")
+    @classmethod
+    def _positive_range(cls, v: list[float] | None) -> list[float] | None:
+        return None if v is None else _ordered_pair(v, low_min=0, strict=True, what="positive")
+
+    def draw(self, seed: int, max_assignments: int) -> tuple[str, dict, list[dict]]:
+        """(task type, ``[task]`` table, ``[[robots]]`` tables) of seed ``seed``."""
+        from negotiation.instances import random_instance
+
+        t = self.task_types[seed % len(self.task_types)]
+        task, robots = random_instance(t, seed, robots=self.robots, speed=self.speed,
+                                       sensor_width=self.sensor_width, size=self.size, items=self.items,
+                                       mass=self.mass, far_fraction=self.far_fraction,
+                                       max_assignments=max_assignments)
+        return t, task, robots
+
+
 class NegotiateConfig(ExperimentConfig):
     kind: Literal["negotiate"] = "negotiate"
-    task: TaskSpec = Field(default_factory=lambda: TaskSpec(
-        type="area", polygon=[[0, 0], [60, 0], [60, 40], [0, 40]], deadline=500.0))
-    robots: list[RobotSpec] = Field(default_factory=_default_robots)
+    task: TaskSpec | None = Field(default_factory=lambda: TaskSpec(
+        type="area", polygon=[[0, 0], [60, 0], [60, 40], [0, 40]], deadline=500.0),
+        description="the task (not with [random])")
+    robots: list[RobotSpec] | None = Field(default_factory=_default_robots,
+                                           description="the team (not with [random])")
+    random: RandomSpec | None = Field(None, description="a random instance set instead of [task] and "
+                                                        "[[robots]]: one instance per seed")
     delta: float = Field(0.9, gt=0, lt=1, description="demand shrink factor per own offer")
     max_rounds: int = Field(300, ge=1, le=100_000, description="offers before giving up")
     timeout_s: float | None = Field(None, gt=0, description="wall-clock wait limit per message, s")
@@ -128,11 +224,32 @@ class NegotiateConfig(ExperimentConfig):
     enumerate_limit: int = Field(50_000, ge=0, le=10_000_000,
                                  description="discrete tasks: complete search up to this many offers")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _random_or_fixed(cls, data):
+        """``[random]`` replaces ``[task]`` and ``[[robots]]``: giving both is an error."""
+        if isinstance(data, dict) and data.get("random") is not None:
+            given = [k for k in ("task", "robots") if data.get(k) is not None]
+            if given:
+                raise ValueError("`[random]` and `[task]`/`[[robots]]` are mutually exclusive: a random "
+                                 "set draws each seed's task and team; drop "
+                                 + " and ".join(f"`{k}`" for k in given) + " or drop `random`")
+            data = {**data, "task": None, "robots": None}
+        return data
+
+    @model_validator(mode="after")
+    def _something_to_negotiate(self):
+        if self.random is None and (self.task is None or self.robots is None):
+            raise ValueError("a negotiate config needs `[task]` and `[[robots]]`, or `[random]`")
+        return self
+
     @field_validator("task")
     @classmethod
     def _task_builds(cls, v):
         """Build the task now, so a bad polygon or object list is a config error, not a crash
         after the run directory exists."""
+        if v is None:
+            return v
         try:
             v.build()
         except (ValueError, TypeError) as exc:
@@ -141,7 +258,9 @@ class NegotiateConfig(ExperimentConfig):
 
     @field_validator("robots")
     @classmethod
-    def _team(cls, v: list[RobotSpec]) -> list[RobotSpec]:
+    def _team(cls, v: list[RobotSpec] | None) -> list[RobotSpec] | None:
+        if v is None:
+            return v
         for i, r in enumerate(v):
             try:
                 r.build()
@@ -154,14 +273,55 @@ class NegotiateConfig(ExperimentConfig):
             raise ValueError(f"robot names must be distinct, got {names}")
         return v
 
+    def instance(self, seed: int) -> tuple[TaskSpec, list[RobotSpec]]:
+        """The task and team seed ``seed`` negotiates: the fixed ones, or the seed's random draw."""
+        if self.random is None:
+            return self.task, self.robots
+        _, task, robots = self.random.draw(seed, self.max_assignments)
+        return (TaskSpec(**task, horizon=self.random.horizon),
+                [RobotSpec(**r) for r in robots])
+
+    @property
+    def max_assignments(self) -> int:
+        """Largest R^M of a random discrete instance: both the negotiators' complete search and
+        the planner's exact enumeration stay exact."""
+        return max(1, min(self.enumerate_limit, PLANNER_MAX_ASSIGNMENTS))
+
+
+def plan_shares(task, robots, plan) -> dict[str, float]:
+    """Each robot's fraction of the work (dim) in the centralized plan.
+
+    Divisible tasks: ``a_i = r_i · max(0, T* − τ_i)`` (the shares that achieve ``T*``, as in
+    :func:`negotiation.min_makespan` and ``envs.task_world.allocation``), over dim(T).
+    Discrete tasks: the dims of the plan's min-makespan offer (``Plan.offer_makespan``)."""
+    total = float(task.total())
+    if total <= 0:
+        return {r.name: 0.0 for r in robots}
+    if task.divisible:
+        rates = np.array([r.coverage_rate if task.type == "area" else r.speed for r in robots])
+        tau = np.array([task.distance_to(r.position) / r.speed for r in robots])
+        a = rates * np.maximum(0.0, plan.makespan_s - tau)
+    elif plan.offer_makespan is not None:
+        a = task.dims(np.asarray(plan.offer_makespan, dtype=float)[None], len(robots))[0]
+    else:
+        return {r.name: 0.0 for r in robots}
+    return {r.name: float(x) / total for r, x in zip(robots, a)}
+
+
+def starved_robots(dims: dict[str, float], shares: dict[str, float], total: float) -> list[str]:
+    """Robots whose agreed part is empty while the plan gives them >= STARVED_SHARE of the work."""
+    return [n for n, sh in shares.items()
+            if sh >= STARVED_SHARE and dims.get(n, 0.0) <= 1e-9 * max(total, 1.0)]
+
 
 def run(cfg: NegotiateConfig, seed: int, log) -> dict:
     from evolution import EAConfig
     from negotiation import NegotiatorConfig, centralized_plan, negotiate, plan_ratios
 
     t0 = time.perf_counter()
-    task = cfg.task.build()
-    robots = [r.build() for r in cfg.robots]
+    task_spec, robot_specs = cfg.instance(seed)
+    task = task_spec.build()
+    robots = [r.build() for r in robot_specs]
     ncfg = NegotiatorConfig(delta=cfg.delta, enumerate_limit=cfg.enumerate_limit,
                             ea=EAConfig(pop_size=cfg.pop_size, generations=cfg.generations,
                                         elite=min(2, cfg.pop_size - 1), mutation_rate=0.3))
@@ -172,23 +332,63 @@ def run(cfg: NegotiateConfig, seed: int, log) -> dict:
 
         res = negotiate(task, robots, rng=np.random.default_rng(seed), config=ncfg,
                         max_rounds=cfg.max_rounds, timeout_s=cfg.timeout_s, on_round=on_round)
+    drawn = {} if cfg.random is None else {
+        "task": task_spec.model_dump(mode="json", exclude_none=True),
+        "robots": [r.model_dump(mode="json", exclude_none=True) for r in robot_specs]}
     log.record(final=True, round=res.rounds, agreed=res.agreed, reason=res.reason,
-               offer=None if res.offer is None else res.offer.tolist())
-    plan = centralized_plan(task, robots)
+               offer=None if res.offer is None else res.offer.tolist(), task_type=task.type,
+               n_robots=len(robots), **drawn)
+    plan = centralized_plan(task, robots, max_assignments=PLANNER_MAX_ASSIGNMENTS)
     costs = {r.name: r.cost_per_s * res.times_s[r.name] for r in robots if r.name in res.times_s}
     ratios = plan_ratios(plan, res.times_s, costs) if res.agreed else \
         {"makespan_s": None, "cost": None, "makespan_ratio": None, "cost_ratio": None}
+    shares = plan_shares(task, robots, plan)
     u = list(res.utilities.values())
     return {
+        "task_type": task.type, "n_robots": len(robots),
         "agreed": res.agreed, "reason": res.reason, "rounds": res.rounds, "messages": res.messages,
         "allocation": res.allocation, "offer": None if res.offer is None else res.offer.tolist(),
         "utilities": res.utilities, "dims": res.dims, "times_s": res.times_s,
         "makespan_s": ratios["makespan_s"], "optimal_makespan_s": plan.makespan_s,
         "makespan_ratio": ratios["makespan_ratio"], "cost": ratios["cost"], "optimal_cost": plan.cost,
         "cost_ratio": ratios["cost_ratio"], "utility_spread": (max(u) - min(u)) if u else None,
+        "plan_shares": shares,
+        "starved": starved_robots(res.dims, shares, float(task.total())) if res.agreed else None,
         "protocol_errors": len(res.errors), "wall_s": time.perf_counter() - t0,
         "wall_negotiation_s": res.wall_s,
     }
+
+
+def by_task_type(per_seed: dict[int, dict]) -> dict[str, dict]:
+    """Per task type over the seeds: ``n``, ``agreed`` (count), ``makespan_ratio_median`` /
+    ``_p90`` / ``_worst`` (over the agreed seeds; null when none agreed), ``starved`` (count of
+    agreed instances where some robot got nothing while the plan gives it >= 5 % of the work),
+    ``rounds_median``, ``messages_median``, ``wall_negotiation_s_median`` and the ``seeds``."""
+    groups: dict[str, list[tuple[int, dict]]] = {}
+    for s in sorted(per_seed):
+        f = per_seed[s]
+        groups.setdefault(str(f.get("task_type", "?")), []).append((s, f))
+    out = {}
+    for t, rows in groups.items():
+        ratios = np.array([f["makespan_ratio"] for _, f in rows
+                           if f.get("agreed") and f.get("makespan_ratio") is not None], dtype=float)
+        ratios = ratios[np.isfinite(ratios)]
+        stat = (lambda fn: float(fn(ratios))) if len(ratios) else (lambda fn: None)
+        med = lambda k: float(np.median([f[k] for _, f in rows if f.get(k) is not None]))  # noqa: E731
+        out[t] = {"n": len(rows), "agreed": sum(bool(f.get("agreed")) for _, f in rows),
+                  "makespan_ratio_median": stat(np.median),
+                  "makespan_ratio_p90": stat(lambda x: np.percentile(x, 90)),
+                  "makespan_ratio_worst": stat(np.max),
+                  "starved": sum(bool(f.get("starved")) for _, f in rows),
+                  "rounds_median": med("rounds"), "messages_median": med("messages"),
+                  "wall_negotiation_s_median": med("wall_negotiation_s"),
+                  "seeds": [s for s, _ in rows]}
+    return out
+
+
+def aggregate(cfg: NegotiateConfig, per_seed: dict[int, dict]) -> dict:
+    """The kind's cross-seed figures, added to summary.json by the runner: ``by_task_type``."""
+    return {"by_task_type": by_task_type(per_seed)}
 
 
 def _seed_records(run_) -> tuple[list[dict], dict | None]:
@@ -231,16 +431,18 @@ def plot(runs, out_dir: Path) -> list[Path]:
         _, final = _seed_records(run_)
         cfg = NegotiateConfig.model_validate(run_.config)
         p = out_dir / f"negotiate_partition_{run_.label}.png"
-        _draw_partition(cfg, None if final is None else final.get("offer"), p, title=run_.label)
+        seed = run_.records[0]["seed"] if run_.records else cfg.seeds[0]
+        _draw_partition(cfg, None if final is None else final.get("offer"), p, title=run_.label, seed=seed)
         paths.append(p)
     return paths
 
 
-def _draw_partition(cfg: NegotiateConfig, offer, path: Path, title: str = "") -> None:
+def _draw_partition(cfg: NegotiateConfig, offer, path: Path, title: str = "", seed: int = 0) -> None:
     plt = pyplot()
 
-    task = cfg.task.build()
-    robots = [r.build() for r in cfg.robots]
+    task_spec, robot_specs = cfg.instance(seed)
+    task = task_spec.build()
+    robots = [r.build() for r in robot_specs]
     R = len(robots)
     colours = plt.get_cmap("tab10")
     fig, ax = plt.subplots(figsize=(6, 5))
@@ -283,6 +485,6 @@ def _draw_partition(cfg: NegotiateConfig, offer, path: Path, title: str = "") ->
     plt.close(fig)
 
 
-KIND = register(Kind(name="negotiate", schema=NegotiateConfig, run=run, plot=plot,
+KIND = register(Kind(name="negotiate", schema=NegotiateConfig, run=run, plot=plot, aggregate=aggregate,
                      description="robots split a task by alternating offers with EA search; "
                                  "makespan and cost against the omniscient planner"))

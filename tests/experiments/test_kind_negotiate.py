@@ -48,6 +48,8 @@ def test_bundled_configs_parse_and_name_their_task():
         text = f.read_text()
         assert text.startswith("# ")
         cfg = NegotiateConfig.model_validate(tomllib.loads(text))
+        if cfg.random is not None:
+            continue                       # a random set: its tasks are drawn per seed
         types.add((cfg.task.type, len(cfg.robots)))
     for t in ("area", "foraging", "target_points"):
         assert {(t, 2), (t, 3), (t, 5)} <= types
