@@ -14,7 +14,27 @@ Summary: ``agreed``, ``reason``, ``rounds``, ``messages``, ``wall_s``, ``allocat
 its sub-task: parameters of its part), ``offer``, ``utilities``, ``dims`` (m² for areas),
 ``times_s``, ``makespan_s``, ``optimal_makespan_s``, ``makespan_ratio``, ``cost``,
 ``optimal_cost``, ``cost_ratio``, ``utility_spread`` (max − min utility), ``protocol_errors``.
-Ratios are null without agreement.
+Ratios are null without agreement. Also ``task_type``, ``n_robots``, ``plan_shares`` (robot ->
+its fraction of the work in the centralized plan: ``r_i·max(0, T* − τ_i) / dim(T)`` for
+divisible tasks, the dims of ``Plan.offer_makespan`` for discrete ones) and ``starved`` (the
+robots whose agreed part is empty while the plan gives them >= 5 % of the work; null without
+agreement).
+
+Random sets: ``[random]`` (see :class:`RandomSpec`) replaces ``[task]`` and ``[[robots]]`` (the
+two are mutually exclusive). Seed ``s`` negotiates task type ``task_types[s % len]`` on the
+instance :func:`negotiation.instances.random_instance` draws from ``s`` — public data only, no
+deadline — so ``seeds = 60`` is 60 instances; discrete instances are capped so that ``R^M``
+stays within ``enumerate_limit`` (and the planner's exact enumeration). ``horizon`` goes to the
+task as ``horizon_s`` where the task type's constructor takes it (checked with ``inspect``;
+the same for ``[task] horizon``). The final record of each seed names its ``task_type``,
+``n_robots`` and, for random sets, the drawn ``task`` and ``robots`` tables.
+
+Cross-seed summary (:func:`aggregate`, the kind's ``Kind.aggregate`` hook, which the runner
+adds to summary.json next to the generic means): ``by_task_type`` -> task type -> ``n``,
+``agreed``, ``makespan_ratio_median`` / ``_p90`` / ``_worst`` over the agreed seeds,
+``starved`` (instances with a starved robot), median ``rounds``, ``messages`` and
+``wall_negotiation_s``, and the ``seeds``. ``robosphere show RUN_DIR`` prints it flattened
+(``by_task_type.area.makespan_ratio_median`` ...).
 
 Task data: ``area``: ``polygon`` (m); ``foraging``: ``objects`` ([x, y, value] or
 [x, y, value, mass]); ``target_points``: ``points``; ``perimeter``: ``curve``; ``comm_range``:
