@@ -42,12 +42,13 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPoint, Polygon, box
+from shapely.geometry import MultiPoint, MultiPolygon, Polygon, box
 from shapely.ops import unary_union
 
 from agents import Robot
 from agents.utility import PartStats, evaluate_part
 from envs.task_world.executors import GridPlanner
+from envs.task_world.mission_objects import polygons_of
 from negotiation import AreaTask, ForagingTask, centralized_plan, negotiate
 
 __all__ = ["Allocation", "TransportTask", "allocate", "METHODS", "to_agent_robot"]
@@ -66,19 +67,23 @@ class Allocation:
     refused: list[int] = field(default_factory=list)
 
     def describe(self) -> dict:
-        """JSON-able: polygon rings (m) for areas, index lists for objects."""
+        """JSON-able: polygon rings (m; exteriors, and holes apart) for areas, index lists for objects."""
         out = {}
         for name, p in self.parts.items():
             if isinstance(p, list):
                 out[name] = [int(k) for k in p]
             else:
-                out[name] = {"area_m2": float(p.area), "rings": _rings(p)}
+                out[name] = {"area_m2": float(p.area), "rings": _rings(p), "holes": _holes(p)}
         return out
 
 
 def _rings(geom) -> list:
     polys = [geom] if isinstance(geom, Polygon) else [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon)]
     return [np.round(np.asarray(g.exterior.coords), 3).tolist() for g in polys if not g.is_empty]
+
+
+def _holes(geom) -> list:
+    return [np.round(np.asarray(r.coords), 3).tolist() for g in polygons_of(geom) for r in g.interiors]
 
 
 def to_agent_robot(spec, position, battery: float) -> Robot:
@@ -147,9 +152,11 @@ def allocate(method: str, work, specs, positions, batteries, planners: list[Grid
 
 
 # ----------------------------------------------------------------------------- areas
-def _area_task(polygon, value_per_m2) -> AreaTask:
-    ring = np.asarray(shapely.geometry.polygon.orient(polygon, 1.0).exterior.coords)[:-1]
-    return AreaTask(ring, value_per_m2=value_per_m2, n_samples=900)
+def _area_task(region, value_per_m2) -> AreaTask:
+    """The negotiated area: ``region`` as it is (holes = obstacles, several components allowed)."""
+    polys = [shapely.geometry.polygon.orient(p, 1.0) for p in polygons_of(region) if p.area > 0]
+    geom = polys[0] if len(polys) == 1 else MultiPolygon(polys)
+    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900)
 
 
 def _allocate_area(method, region, specs, robots, names, positions, rng, free_area, value_per_m2, max_rounds,

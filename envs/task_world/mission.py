@@ -11,9 +11,17 @@ Missions (the seed's three applications of negotiated task allocation):
 **Failures and re-negotiation**: a robot that dies (battery empty) or is removed by the
 ``failure`` setting leaves the world; the survivors that can still talk to each other (the
 largest component of the radio graph) split what is left of its sub-task with the *same*
-method (so each method is judged with its own recovery): for areas the convex hull of its
-part's still-uncovered coverable cells, for transport its undelivered objects. The new parts
+method (so each method is judged with its own recovery): for areas its part's still-uncovered
+coverable cells (their union, clipped to the free space: possibly with holes or in several
+pieces), for transport its undelivered objects. The new parts
 are appended to the survivors' queues; both events go to the log.
+
+**The area to cover** is the map minus its obstacles (``MapSpec.free_space()``, obstacles not
+grown): the coverage grid counts a cell as free when its centre is outside every obstacle, and
+a robot's footprint reaches past its body radius, so the cells next to obstacles are work too.
+Every method splits that same geometry (holes = obstacles; a MultiPolygon when obstacles cut
+the map apart), so obstacle interiors are never priced as area. Pockets that no robot can
+reach (walled in) are still in it; the completion test counts coverable cells only.
 
 **Communication range**: only the robots in the largest component of the radio graph at the
 start negotiate (and the baselines split among the same robots); a robot out of range of the
@@ -29,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPoint, Polygon
+from shapely.geometry import MultiPolygon
 from shapely.ops import unary_union
 
 from envs.task_world.allocation import Allocation, allocate
@@ -100,20 +108,27 @@ def _coverable(world: TaskWorld, team: Team) -> np.ndarray:
     return out.reshape(g.ny, g.nx) & g.free
 
 
-def _remaining_area(world: TaskWorld, part, coverable) -> Polygon | None:
+def _remaining_area(world: TaskWorld, part, coverable):
+    """What is left of ``part``: its still-uncovered coverable cells, as the union of their cell
+    squares (a polygon with holes or a MultiPolygon), or None when nothing is left.
+
+    The staircase outline is grown by a quarter cell and simplified within a quarter cell (every
+    remaining cell centre stays at least a quarter cell inside; far fewer vertices for the exact
+    area maths), then clipped to the map's free space so obstacle edges stay exact."""
     if part is None or part.is_empty:
         return None
     mask = world.grid.mask_of(part) & coverable & ~world.grid.covered
     if not mask.any():
         return None
+    c = world.grid.cell
     pts = world.grid.centres[mask.ravel()]
-    hull = MultiPoint([tuple(p) for p in pts]).convex_hull.buffer(world.grid.cell, join_style=2)
-    hull = hull.intersection(world.spec.bounds_polygon)
-    if hull.is_empty or hull.area <= 0:
+    cells = shapely.box(pts[:, 0] - c / 2, pts[:, 1] - c / 2, pts[:, 0] + c / 2, pts[:, 1] + c / 2)
+    rest = unary_union(cells).buffer(0.25 * c, join_style=2).simplify(0.25 * c, preserve_topology=True)
+    rest = rest.intersection(world.spec.free_space())
+    polys = [shapely.geometry.polygon.orient(p, 1.0) for p in polygons_of(rest) if p.area > 1e-9]
+    if not polys:
         return None
-    if hull.geom_type != "Polygon":
-        hull = hull.convex_hull
-    return shapely.geometry.polygon.orient(hull, 1.0)
+    return polys[0] if len(polys) == 1 else MultiPolygon(polys)
 
 
 def run_method(setup: MissionSetup, method: str, seed: int, frame_every_s: float | None = None) -> MethodResult:
@@ -173,7 +188,7 @@ def run_method(setup: MissionSetup, method: str, seed: int, frame_every_s: float
     everyone = [i for i in range(world.n) if groups[i] == main_group]
     out_of_range = [names[i] for i in range(world.n) if groups[i] != main_group]
     if areal:
-        work = setup.spec.bounds_polygon
+        work = free_area            # the map minus its obstacles: only free space is priced as area
         alloc = do_allocate(everyone, work)
     else:
         alloc = do_allocate(everyone, "objects", np.arange(len(world.obj_pos)))
