@@ -24,9 +24,11 @@ Choices (the slides show areas split by vertices, Fig. 1a; the issue allows cut 
   hole), each weighing area / M. Overlaps between offers and the travel distance to a strip
   (nearest grid point) come from them — accurate to about one grid spacing ``sqrt(area / M)``.
 - **Utility inputs**: reward = ``value_per_m2`` × area; sweep = area (coverage time
-  area / (speed · sensor_width)); travel = straight-line distance from the robot to the nearest
-  element of its strip (elements lie in the free region only; detours around holes are not
-  priced). Lane turns depend on the robot's private sensor width, so they are not in
+  area / (speed · sensor_width)); travel = distance from the robot to the nearest element of
+  its strip (elements lie in the free region only): straight-line by default, or the public
+  ``travel_metric(position, points) -> (M,) m`` given to the task (e.g. geodesic distances
+  around a map's obstacles; a non-finite or shorter-than-straight answer falls back to the
+  straight line), cached per position. Lane turns depend on the robot's private sensor width, so they are not in
   ``path_m``; :meth:`AreaTask.lane_extent` gives the public part of that price (the strip's
   extent across its lanes).
 """
@@ -134,7 +136,7 @@ class AreaTask(SweepTask):
     _chunk = 2_000_000
 
     def __init__(self, polygon, *, holes=None, value_per_m2: float = 1.0, deadline_s: float | None = None,
-                 n_samples: int = 1600) -> None:
+                 n_samples: int = 1600, travel_metric=None) -> None:
         super().__init__(deadline_s=deadline_s)
         if isinstance(polygon, (list, tuple)) and polygon and isinstance(polygon[0], dict):
             polygon = _from_json_components(polygon)
@@ -146,6 +148,10 @@ class AreaTask(SweepTask):
         comps = [shapely.geometry.polygon.orient(p, 1.0) for p in _components(region)]
         self.polygon = comps[0] if isinstance(region, Polygon) else MultiPolygon(comps)
         self.value_per_m2 = float(value_per_m2)
+        if travel_metric is not None and not callable(travel_metric):
+            raise ValueError(f"travel_metric must be a function (position, points) -> distances, got {travel_metric!r}")
+        self.travel_metric = travel_metric
+        self._dist_cache: dict = {}
         ea, eb = [], []
         for p in comps:                      # exteriors counter-clockwise, holes clockwise
             for ring in [p.exterior, *p.interiors]:
@@ -236,8 +242,23 @@ class AreaTask(SweepTask):
         X = np.atleast_2d(X)
         d = self.dims(X, R)[:, i]
         zero = np.zeros(len(X))
-        return PartStats(dim=d, reward=self.value_per_m2 * d, travel_m=self._travel(X, R, i, position, self.points),
-                         path_m=zero, sweep_m2=d)
+        travel = self._travel(X, R, i, position, self.points, self.element_distances(position))
+        return PartStats(dim=d, reward=self.value_per_m2 * d, travel_m=travel, path_m=zero, sweep_m2=d)
+
+    def element_distances(self, position) -> np.ndarray:
+        """``(M,)`` travel distance (m) from ``position`` to every element (see module docstring)."""
+        key = (float(position[0]), float(position[1]))
+        if key not in self._dist_cache:
+            p = np.asarray(key)
+            d = np.hypot(self.points[:, 0] - p[0], self.points[:, 1] - p[1])
+            if self.travel_metric is not None:
+                g = np.asarray(self.travel_metric(p, self.points), dtype=float).reshape(-1)
+                if g.shape == d.shape:
+                    d = np.where(np.isfinite(g), np.maximum(g, d), d)
+            if len(self._dist_cache) >= 64:
+                self._dist_cache.clear()
+            self._dist_cache[key] = d
+        return self._dist_cache[key]
 
     def lane_extent(self, X, R: int, i: int) -> np.ndarray:
         """``(pop,)`` extent (m) of part i across its coverage lanes; 0 for empty parts.
@@ -305,8 +326,12 @@ class AreaTask(SweepTask):
         return {**super().to_json(), **geo, "value_per_m2": self.value_per_m2}
 
     def distance_to(self, position) -> float:
-        """Distance (m) from a point to the region (0 inside; a point in a hole is outside)."""
-        return float(self.polygon.distance(shapely.geometry.Point(position)))
+        """Distance (m) from a point to the region (0 inside; a point in a hole is outside); with
+        a ``travel_metric``, the travel distance to the nearest element from outside."""
+        straight = float(self.polygon.distance(shapely.geometry.Point(position)))
+        if self.travel_metric is None or straight == 0.0:
+            return straight
+        return max(straight, float(self.element_distances(position).min()))
 
 
 def _from_json_components(comps) -> MultiPolygon:

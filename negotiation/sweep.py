@@ -107,12 +107,14 @@ class SweepTask(Task):
         self._label_cache = (key, lab)
         return lab
 
-    def _travel(self, X: np.ndarray, R: int, i: int, position, points: np.ndarray) -> np.ndarray:
+    def _travel(self, X: np.ndarray, R: int, i: int, position, points: np.ndarray,
+                dist: np.ndarray | None = None) -> np.ndarray:
         """Distance (m) from ``position`` to the nearest element of part i; 0 for empty parts.
 
-        A non-empty part too thin to hold an element falls back to the nearest element of the
-        whole task (documented approximation, below one sample spacing in extent)."""
-        d = np.hypot(points[:, 0] - position[0], points[:, 1] - position[1])
+        ``dist`` (M,): the distances to the elements when not straight lines (e.g. around
+        obstacles). A non-empty part too thin to hold an element falls back to the nearest
+        element of the whole task (documented approximation, below one sample spacing in extent)."""
+        d = np.hypot(points[:, 0] - position[0], points[:, 1] - position[1]) if dist is None else dist
         lab = self.labels(X, R)
         mine = np.where(lab == i, d[None, :], np.inf).min(axis=1)
         mine = np.where(np.isfinite(mine), mine, d.min())

@@ -42,6 +42,8 @@ from typing import Any
 
 import numpy as np
 import shapely
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import MultiPoint, MultiPolygon, Polygon, box
 from shapely.ops import unary_union
 
@@ -148,19 +150,56 @@ def allocate(method: str, work, specs, positions, batteries, planners: list[Grid
         return _allocate_objects(method, specs, robots, names, positions, planners, world_spec, rng,
                                  obj_xy, obj_mass, obj_ids, object_value, max_rounds)
     return _allocate_area(method, work, specs, robots, names, positions, rng, free_area, value_per_m2,
-                          max_rounds, block_m)
+                          max_rounds, block_m, world_spec=world_spec)
 
 
 # ----------------------------------------------------------------------------- areas
-def _area_task(region, value_per_m2) -> AreaTask:
-    """The negotiated area: ``region`` as it is (holes = obstacles, several components allowed)."""
+def _area_task(region, value_per_m2, world_spec=None) -> AreaTask:
+    """The negotiated area: ``region`` as it is (holes = obstacles, several components allowed).
+
+    With the map, travel to a part is priced with shortest-path distances around the obstacles
+    (:func:`_public_travel`; the map is public, each robot's body radius is not)."""
     polys = [shapely.geometry.polygon.orient(p, 1.0) for p in polygons_of(region) if p.area > 0]
     geom = polys[0] if len(polys) == 1 else MultiPolygon(polys)
-    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900)
+    metric = _public_travel(world_spec) if world_spec is not None and len(world_spec.obstacles) else None
+    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric)
+
+
+def _public_travel(world_spec):
+    """``(position, points) -> (M,) m``: shortest-path distances inside the map's free space (a
+    visibility graph over the free space's vertices: exact for polygonal obstacles, robot size
+    ignored); inf for points no straight chain of free segments reaches."""
+    free = world_spec.free_space()
+    room = free.buffer(1e-7, join_style=2)
+    shapely.prepare(room)
+    nodes = np.unique(np.round(shapely.get_coordinates(free.boundary), 9), axis=0)
+    N = len(nodes)
+    i, j = np.triu_indices(N, 1)
+    ok = shapely.covers(room, shapely.linestrings(np.stack([nodes[i], nodes[j]], axis=1)))
+    w = np.linalg.norm(nodes[i] - nodes[j], axis=1)
+    graph = coo_matrix((np.r_[w[ok], w[ok]], (np.r_[i[ok], j[ok]], np.r_[j[ok], i[ok]])), shape=(N, N)).tocsr()
+    D = dijkstra(graph)                                                  # (N, N) between vertices
+
+    def seen(a, b):      # (len(a), len(b)) straight segment a-b inside the free space
+        A = np.broadcast_to(a[:, None, :], (len(a), len(b), 2))
+        B = np.broadcast_to(b[None, :, :], (len(a), len(b), 2))
+        return shapely.covers(room, shapely.linestrings(np.stack([A, B], axis=2).reshape(-1, 2, 2))).reshape(len(a), len(b))
+
+    def metric(p, points):
+        p = np.asarray(p, float).reshape(1, 2)
+        pts = np.asarray(points, float).reshape(-1, 2)
+        straight = np.linalg.norm(pts - p, axis=1)
+        d_start = np.where(seen(p, nodes)[0], np.linalg.norm(nodes - p, axis=1), np.inf)
+        d_node = (d_start[:, None] + D).min(axis=0)                      # (N,) start -> vertex
+        leg = np.linalg.norm(nodes[:, None, :] - pts[None, :, :], axis=-1)
+        via = np.where(seen(nodes, pts), d_node[:, None] + leg, np.inf).min(axis=0)
+        return np.where(seen(p, pts)[0], straight, via)
+
+    return metric
 
 
 def _allocate_area(method, region, specs, robots, names, positions, rng, free_area, value_per_m2, max_rounds,
-                   block_m) -> Allocation:
+                   block_m, world_spec=None) -> Allocation:
     R = len(robots)
     if R == 1:
         return Allocation(method, {names[0]: region}, {"agreed": True})
@@ -173,7 +212,7 @@ def _allocate_area(method, region, specs, robots, names, positions, rng, free_ar
         return Allocation(method, parts, {})
     if method == "auction":
         return _auction_area(region, specs, robots, names, positions, free_area, block_m)
-    task = _area_task(region, value_per_m2)
+    task = _area_task(region, value_per_m2, world_spec)
     if method == "centralized":
         plan = centralized_plan(task, robots)
         tau = np.array([task.distance_to(r.position) / r.speed for r in robots])

@@ -189,3 +189,28 @@ def test_lane_extent_matches_geometry_of_random_parts():
             xy = shapely.get_coordinates(part)
             ref = min(np.ptp(xy @ u), np.ptp(xy @ v))
             assert e == pytest.approx(ref, abs=1.5 * t.spacing)
+
+
+def test_travel_metric_prices_the_detour_and_falls_back_to_straight_lines():
+    t0 = AreaTask(OUTER, holes=[HOLE_A], n_samples=2000)
+    calls = []
+
+    def detour(p, pts):                    # a public metric: everything 5 m farther, one point unreachable
+        calls.append(tuple(p))
+        d = np.hypot(*(pts - p).T) + 5.0
+        d[0] = np.inf
+        return d
+
+    t = AreaTask(OUTER, holes=[HOLE_A], n_samples=2000, travel_metric=detour)
+    x = np.array([0.0, 0.5, 0.5, 1.0, 0.0])           # seat 1 first: the left strip
+    pos = (-10.0, 15.0)
+    a = t0.part_stats(x[None], 2, 1, pos).travel_m[0]
+    b = t.part_stats(x[None], 2, 1, pos).travel_m[0]
+    assert b == pytest.approx(a + 5.0, abs=t.spacing)
+    t.part_stats(x[None], 2, 0, pos)
+    assert calls == [pos]                              # cached per position
+    assert t.element_distances(pos)[0] == pytest.approx(np.hypot(*(t.points[0] - pos)))
+    assert t.distance_to(pos) == pytest.approx(t0.distance_to(pos) + 5.0, abs=t.spacing)
+    assert t.distance_to((20.0, 20.0)) == 0.0
+    with pytest.raises(ValueError, match="travel_metric"):
+        AreaTask(OUTER, travel_metric=3.0)

@@ -126,3 +126,18 @@ def test_failure_with_obstacles_is_recovered_over_the_free_space():
         holes = shapely.union_all([Polygon(h) for h in p["holes"]])
         for r in p["rings"]:
             assert Polygon(r).difference(holes).difference(spec.free_space()).area < 1e-6
+
+
+def test_public_travel_goes_around_the_obstacles():
+    from envs.task_world.allocation import _area_task
+    spec = MapSpec(width=20, height=10, obstacles=[[[9, -1], [11, -1], [11, 8], [9, 8]]])   # a wall from below
+    t = _area_task(spec.free_space(), 1.0, spec)
+    pos = (5.0, 1.0)
+    d = t.element_distances(pos)
+    far = (t.points[:, 0] > 11.5) & (t.points[:, 1] < 7.5)
+    # shortest way: to the wall's top corners (9, 8) and (11, 8), then straight on
+    ref = np.hypot(9 - pos[0], 8 - pos[1]) + 2.0 + np.hypot(*(t.points[far] - (11.0, 8.0)).T)
+    np.testing.assert_allclose(d[far], ref, rtol=1e-9)
+    assert (d[far] > np.hypot(*(t.points[far] - pos).T) + 1.0).all()
+    near = np.hypot(*(t.points - pos).T) < 3.0
+    np.testing.assert_allclose(d[near], np.hypot(*(t.points[near] - pos).T))
