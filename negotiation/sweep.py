@@ -109,12 +109,14 @@ class SweepTask(Task):
         self._label_cache = (key, lab)
         return lab
 
-    def _travel(self, X: np.ndarray, R: int, i: int, position, points: np.ndarray) -> np.ndarray:
+    def _travel(self, X: np.ndarray, R: int, i: int, position, points: np.ndarray,
+                dist: np.ndarray | None = None) -> np.ndarray:
         """Distance (m) from ``position`` to the nearest element of part i; 0 for empty parts.
 
-        A non-empty part too thin to hold an element falls back to the nearest element of the
-        whole task (documented approximation, below one sample spacing in extent)."""
-        d = np.hypot(points[:, 0] - position[0], points[:, 1] - position[1])
+        ``dist`` (M,): the distances to the elements when not straight lines (e.g. around
+        obstacles). A non-empty part too thin to hold an element falls back to the nearest
+        element of the whole task (documented approximation, below one sample spacing in extent)."""
+        d = np.hypot(points[:, 0] - position[0], points[:, 1] - position[1]) if dist is None else dist
         X = np.atleast_2d(X)
         coords, cuts = self._element_coords(X, R)          # part i only: between its two cuts
         p = np.argmax(self.order(X, R) == i, axis=1)
