@@ -1,4 +1,4 @@
-"""Who does what: four ways to split a mission's work among the robots that are alive.
+"""Who does what: five ways to split a mission's work among the robots that are alive.
 
 Work is either an *area* (search and rescue, mapping: a polygon to sweep) or a set of *objects*
 (transport: indices of objects to bring to the drop zone). Every method returns an
@@ -15,6 +15,15 @@ Work is either an *area* (search and rescue, mapping: a polygon to sweep) or a s
   finish it after the blocks it already won (travel from the end of its last block + the
   block's free area / coverage rate); the lowest bid in the whole round wins that block. For
   objects the bid is the finish time of one more round trip (geodesic, via the drop zone).
+- ``cbba`` — the consensus-based bundle algorithm (Choi, Brunet & How 2009;
+  :mod:`envs.task_world.cbba`), the decentralized peer of the negotiation: over the *same* blocks
+  and objects, priced the same way as the auction, each robot greedily builds a bundle maximising
+  its time-discounted reward ``Σ c_j λ^(t_j/τ)`` (``t_j``: its finish time at task j along its
+  path; a block is worth ``value_per_m2`` × its free area, an object ``object_value``) and the
+  robots agree on the winners by consensus over a fully connected graph. Robots only exchange
+  bid / winner / time-stamp vectors; a robot never bids on a task it cannot reach, lift or afford
+  on its battery. A run that hits the round limit keeps its conflict-free part
+  (``info["converged"] = False``, ``info["reason"] = "round_limit"``).
 - ``centralized`` — the omniscient planner of :mod:`negotiation.planner`: for areas its
   optimal makespan ``T*`` gives the shares ``a_i = r_i · max(0, T* − τ_i)``, placed as strips
   (both axis directions × every order of the robots, the best makespan kept); for objects its
@@ -47,12 +56,13 @@ from shapely.ops import unary_union
 
 from agents import Robot
 from agents.utility import PartStats, evaluate_part
+from envs.task_world.cbba import DEFAULT_LAMBDA, DEFAULT_TAU_S, cbba, check_discount
 from envs.task_world.executors import GridPlanner
 from negotiation import AreaTask, ForagingTask, centralized_plan, negotiate
 
 __all__ = ["Allocation", "TransportTask", "allocate", "METHODS", "to_agent_robot"]
 
-METHODS = ("negotiation", "equal_split", "auction", "centralized")
+METHODS = ("negotiation", "equal_split", "auction", "cbba", "centralized")
 
 
 @dataclass
@@ -129,21 +139,27 @@ def _geo_table(specs, positions, planners, objects_xy, drop) -> dict:
 def allocate(method: str, work, specs, positions, batteries, planners: list[GridPlanner], world_spec, *,
              rng: np.random.Generator, free_area=None, obj_xy=None, obj_mass=None, obj_ids=None,
              object_value: float = 200.0, value_per_m2: float = 1.0, max_rounds: int = 200,
-             block_m: float = 4.0) -> Allocation:
+             block_m: float = 4.0, cbba_lambda: float = DEFAULT_LAMBDA,
+             cbba_tau_s: float = DEFAULT_TAU_S) -> Allocation:
     """Split ``work`` (a shapely polygon, or ``"objects"`` with obj_* arrays) among ``specs``.
 
     positions (R, 2) m and batteries (R,) J are the robots' current ones (re-allocation after a
-    failure uses the survivors' state). ``free_area``: the map's free space (for block areas)."""
+    failure uses the survivors' state). ``free_area``: the map's free space (for block areas).
+    ``max_rounds``: negotiation offers / CBBA consensus rounds before giving up; ``cbba_lambda``,
+    ``cbba_tau_s``: CBBA's time discount λ per τ s (see :mod:`envs.task_world.cbba`)."""
     if method not in METHODS:
         raise ValueError(f"unknown allocation method {method!r}; allowed: {', '.join(METHODS)}")
+    if method == "cbba":
+        check_discount(cbba_lambda, cbba_tau_s)
+    disc = (cbba_lambda, cbba_tau_s)
     positions = np.asarray(positions, float)
     robots = [to_agent_robot(s, p, b) for s, p, b in zip(specs, positions, batteries)]
     names = [s.name for s in specs]
     if isinstance(work, str):
         return _allocate_objects(method, specs, robots, names, positions, planners, world_spec, rng,
-                                 obj_xy, obj_mass, obj_ids, object_value, max_rounds)
+                                 obj_xy, obj_mass, obj_ids, object_value, max_rounds, disc)
     return _allocate_area(method, work, specs, robots, names, positions, rng, free_area, value_per_m2,
-                          max_rounds, block_m)
+                          max_rounds, block_m, disc)
 
 
 # ----------------------------------------------------------------------------- areas
@@ -153,7 +169,7 @@ def _area_task(polygon, value_per_m2) -> AreaTask:
 
 
 def _allocate_area(method, region, specs, robots, names, positions, rng, free_area, value_per_m2, max_rounds,
-                   block_m) -> Allocation:
+                   block_m, disc) -> Allocation:
     R = len(robots)
     if R == 1:
         return Allocation(method, {names[0]: region}, {"agreed": True})
@@ -166,6 +182,8 @@ def _allocate_area(method, region, specs, robots, names, positions, rng, free_ar
         return Allocation(method, parts, {})
     if method == "auction":
         return _auction_area(region, specs, robots, names, positions, free_area, block_m)
+    if method == "cbba":
+        return _cbba_area(region, robots, names, positions, free_area, block_m, value_per_m2, disc, max_rounds)
     task = _area_task(region, value_per_m2)
     if method == "centralized":
         plan = centralized_plan(task, robots)
@@ -197,7 +215,10 @@ def _allocate_area(method, region, specs, robots, names, positions, rng, free_ar
     return Allocation(method, dict(zip(names, task.split(res.offer, R))), info)
 
 
-def _auction_area(region, specs, robots, names, positions, free_area, block_m) -> Allocation:
+def _area_blocks(region, free_area, block_m: float) -> tuple[list, np.ndarray, np.ndarray]:
+    """The auction's and CBBA's work items: ``region`` cut into ``block_m`` x ``block_m`` squares
+    (m, from its lower-left bound corner, clipped to it). Returns (blocks, free area (K,) m^2 of
+    each — its intersection with ``free_area``, or its whole area without one —, centroids (K, 2) m)."""
     x0, y0, x1, y1 = region.bounds
     blocks = []
     for x in np.arange(x0, x1, block_m):
@@ -205,8 +226,13 @@ def _auction_area(region, specs, robots, names, positions, free_area, block_m) -
             b = region.intersection(box(x, y, min(x + block_m, x1), min(y + block_m, y1)))
             if b.area > 1e-6:
                 blocks.append(b)
-    free = [b.intersection(free_area).area if free_area is not None else b.area for b in blocks]
-    cent = np.array([np.asarray(b.centroid.coords)[0] for b in blocks])
+    free = np.array([b.intersection(free_area).area if free_area is not None else b.area for b in blocks], float)
+    cent = np.array([np.asarray(b.centroid.coords)[0] for b in blocks]).reshape(-1, 2)
+    return blocks, free, cent
+
+
+def _auction_area(region, specs, robots, names, positions, free_area, block_m) -> Allocation:
+    blocks, free, cent = _area_blocks(region, free_area, block_m)
     R = len(robots)
     t = np.zeros(R)
     end = positions.copy()
@@ -219,10 +245,10 @@ def _auction_area(region, specs, robots, names, positions, free_area, block_m) -
     while left:
         rounds += 1
         d = np.linalg.norm(end[:, None, :] - cent[None, left, :], axis=-1)
-        bid = t[:, None] + d / speed[:, None] + np.asarray(free)[left][None, :] / rate[:, None]
+        bid = t[:, None] + d / speed[:, None] + free[left][None, :] / rate[:, None]
         bid = np.where(bid <= endurance[:, None], bid, np.inf)        # battery: no bid beyond endurance
         if not np.isfinite(bid).any():
-            bid = t[:, None] + d / speed[:, None] + np.asarray(free)[left][None, :] / rate[:, None]
+            bid = t[:, None] + d / speed[:, None] + free[left][None, :] / rate[:, None]
         i, j = np.unravel_index(int(np.argmin(bid)), bid.shape)
         b = left.pop(int(j))
         won[i].append(b)
@@ -233,9 +259,32 @@ def _auction_area(region, specs, robots, names, positions, free_area, block_m) -
                                          "planned_makespan_s": float(t.max())})
 
 
+def _cbba_info(res) -> dict:
+    return {"rounds": int(res.rounds), "messages": int(res.messages), "converged": bool(res.converged),
+            "reason": res.reason, "conflicts": int(res.conflicts), "planned_makespan_s": float(res.makespan_s)}
+
+
+def _cbba_area(region, robots, names, positions, free_area, block_m, value_per_m2, disc, max_rounds) -> Allocation:
+    """CBBA over the auction's blocks: a block is worth value_per_m2 x its free area, takes its free
+    area / coverage rate to sweep, and is reached centroid to centroid (straight line, as the
+    auction prices it). Blocks without free area (inside obstacles) are nobody's work."""
+    blocks, free, cent = _area_blocks(region, free_area, block_m)
+    tasks = np.flatnonzero(free > 1e-6)
+    fc = cent[tasks]
+    rate = np.array([r.coverage_rate for r in robots])
+    work = np.where(rate[:, None] > 0, free[tasks][None, :] / np.maximum(rate, 1e-300)[:, None], np.inf)
+    res = cbba(value_per_m2 * free[tasks], np.linalg.norm(positions[:, None, :] - fc[None, :, :], axis=-1),
+               np.linalg.norm(fc[:, None, :] - fc[None, :, :], axis=-1), [r.speed for r in robots], work,
+               lam=disc[0], tau_s=disc[1], budget_s=[r.endurance_s for r in robots], max_rounds=max_rounds)
+    parts = {n: unary_union([blocks[tasks[j]] for j in res.paths[i]]) if res.paths[i] else Polygon()
+             for i, n in enumerate(names)}
+    info = {**_cbba_info(res), "blocks": len(blocks), "unassigned_blocks": len(res.unassigned)}
+    return Allocation("cbba", parts, info)
+
+
 # ----------------------------------------------------------------------------- objects
 def _allocate_objects(method, specs, robots, names, positions, planners, world_spec, rng, obj_xy, obj_mass, obj_ids,
-                      object_value, max_rounds) -> Allocation:
+                      object_value, max_rounds, disc) -> Allocation:
     x0, y0, x1, y1 = world_spec.drop_zone
     drop = np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0])
     obj_xy = np.asarray(obj_xy, float).reshape(-1, 2)
@@ -271,6 +320,11 @@ def _allocate_objects(method, specs, robots, names, positions, planners, world_s
     elif method == "auction":
         owner, rounds = _auction_objects(task, robots, positions, geo)
         info["rounds"] = rounds
+    elif method == "cbba":
+        res = _cbba_objects(task, robots, geo, disc, max_rounds)
+        info = {**_cbba_info(res), "unassigned": ids[keep[res.unassigned]].tolist()}
+        parts = {n: ids[keep[res.paths[i]]].tolist() for i, n in enumerate(names)}    # in path order
+        return Allocation(method, parts, info, refused)
     elif method == "centralized":
         plan = centralized_plan(task, robots)
         if plan.offer_makespan is None:
@@ -317,3 +371,21 @@ def _auction_objects(task: TransportTask, robots, positions, geo) -> tuple[np.nd
         energy_left[i] -= robots[i].power * trip
         started[i] = True
     return owner, rounds
+
+
+def _cbba_objects(task: TransportTask, robots, geo, disc, max_rounds):
+    """CBBA over the objects, priced as the object auction prices them: a robot's path starts with
+    its geodesic trip to the drop zone, then each object is a round trip drop zone -> object -> drop
+    zone (so every task begins and ends at the drop zone). A robot bids only on objects it can
+    reach and lift (team lift: mass / 2), within its battery (endurance, s)."""
+    R, M = len(robots), task.n_items
+    start = np.zeros((R, M))
+    work = np.zeros((R, M))
+    can = np.zeros((R, M), bool)
+    for i, r in enumerate(robots):
+        d_sd, d_od, ok = geo[tuple(map(float, r.position))]
+        start[i] = d_sd
+        work[i] = 2.0 * d_od / r.speed
+        can[i] = ok & (task.lift_mass <= r.payload)
+    return cbba(task.objects[:, 2], start, np.zeros((M, M)), [r.speed for r in robots], work, can=can,
+                lam=disc[0], tau_s=disc[1], budget_s=[r.endurance_s for r in robots], max_rounds=max_rounds)

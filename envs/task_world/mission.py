@@ -33,6 +33,7 @@ from shapely.geometry import MultiPoint, Polygon
 from shapely.ops import unary_union
 
 from envs.task_world.allocation import Allocation, allocate
+from envs.task_world.cbba import check_discount, default_tau_s
 from envs.task_world.executors import GridPlanner
 from envs.task_world.mission_objects import MapSpec, polygons_of
 from envs.task_world.robots import RobotSpec
@@ -60,6 +61,8 @@ class MissionSetup:
     object_value: float = 200.0
     value_per_m2: float = 1.0
     block_m: float = 4.0
+    cbba_lambda: float = 0.95
+    cbba_tau_s: float | None = None      # None: max_time_s / 10 (see envs.task_world.cbba)
 
     def __post_init__(self) -> None:
         if self.mission not in MISSIONS:
@@ -70,6 +73,7 @@ class MissionSetup:
             raise ValueError("cooperative_transport needs objects on the map")
         if self.failure is not None and self.failure[0] not in [r.name for r in self.robots]:
             raise ValueError(f"failure robot {self.failure[0]!r} is not in the team {[r.name for r in self.robots]}")
+        check_discount(self.cbba_lambda, self.cbba_tau_s if self.cbba_tau_s is not None else default_tau_s(self.max_time_s))
 
 
 @dataclass
@@ -142,7 +146,8 @@ def run_method(setup: MissionSetup, method: str, seed: int, frame_every_s: float
         specs = [setup.robots[i] for i in idx]
         kw = dict(rng=rng, free_area=free_area, max_rounds=setup.max_rounds, object_value=setup.object_value,
                   value_per_m2=setup.value_per_m2,
-                  block_m=setup.block_m)
+                  block_m=setup.block_m, cbba_lambda=setup.cbba_lambda,
+                  cbba_tau_s=setup.cbba_tau_s if setup.cbba_tau_s is not None else default_tau_s(setup.max_time_s))
         if not areal:
             kw.update(obj_xy=world.obj_pos[obj_ids], obj_mass=world.obj_mass[obj_ids], obj_ids=obj_ids)
         alloc = allocate(method, work, specs, world.pos[idx], world.battery[idx], [planners[i] for i in idx],

@@ -3,8 +3,11 @@
 ``mission = "search_and_rescue" | "cooperative_mapping" | "cooperative_transport"``. The same
 map and team run once per allocation method, in one run: ``negotiation`` (the alternating-offers
 negotiation of :mod:`negotiation`), and the baselines ``equal_split`` (Voronoi cells of the start
-positions), ``auction`` (sequential single-item auction) and ``centralized`` (the omniscient
-planner). See :mod:`envs.task_world.allocation` and :mod:`envs.task_world.mission`.
+positions), ``auction`` (sequential single-item auction), ``cbba`` (the consensus-based bundle
+algorithm of Choi, Brunet & How 2009 with time-discounted rewards: the decentralized peer of the
+negotiation, over the auction's blocks / objects; ``cbba_lambda``, ``cbba_tau_s``) and
+``centralized`` (the omniscient planner). See :mod:`envs.task_world.allocation`,
+:mod:`envs.task_world.cbba` and :mod:`envs.task_world.mission`.
 
 Config: ``[map]`` (size, obstacles or a number of random ones, victims / objects or how many to
 draw, drop zone), ``[[robots]]`` as in the ``negotiate`` kind (``name``, ``position``, optional
@@ -37,8 +40,8 @@ from pydantic import Field, field_validator, model_validator
 from experiments.plotting import pyplot
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 
-METHODS = ("negotiation", "equal_split", "auction", "centralized")
-BASELINES = ("equal_split", "auction", "centralized")
+METHODS = ("negotiation", "equal_split", "auction", "cbba", "centralized")
+BASELINES = ("equal_split", "auction", "cbba", "centralized")
 
 
 class MapConfig(StrictModel):
@@ -155,18 +158,22 @@ class MissionConfig(ExperimentConfig):
     map: MapConfig = Field(default_factory=lambda: MapConfig(random_obstacles=3))
     robots: list[MissionRobot] = Field(default_factory=_default_robots)
     failure: FailureConfig | None = Field(None, description="remove a robot mid-mission")
-    methods: list[Literal["negotiation", "equal_split", "auction", "centralized"]] = Field(
+    methods: list[Literal["negotiation", "equal_split", "auction", "cbba", "centralized"]] = Field(
         default_factory=lambda: list(METHODS), description="allocation methods to run")
     coverage_goal: float = Field(0.95, gt=0, le=1, description="mapping: covered share of coverable cells")
     max_time_s: float = Field(400.0, gt=0, le=100_000, description="mission time limit, s")
     dt: float = Field(0.1, gt=0, le=1, description="world step, s")
     record_every_s: float = Field(1.0, gt=0, description="sample period of the metrics, s")
-    max_rounds: int = Field(200, ge=1, le=100_000, description="negotiation: offers before giving up")
+    max_rounds: int = Field(200, ge=1, le=100_000,
+                            description="negotiation: offers before giving up; cbba: consensus rounds before giving up")
     object_value: float = Field(200.0, gt=0, description="transport: value of one delivered object")
     value_per_m2: float = Field(1.0, gt=0, description="areas: value of one swept m^2 (a robot's time costs 1 per s)")
     gif: bool = Field(False, description="save an animated GIF of each method's run in the run's plots/")
     gif_every_s: float = Field(2.0, gt=0, description="simulated seconds between GIF frames")
-    auction_block_m: float = Field(4.0, gt=0, description="auction: side of the area blocks, m")
+    auction_block_m: float = Field(4.0, gt=0, description="auction and cbba: side of the area blocks, m")
+    cbba_lambda: float = Field(0.95, gt=0, le=1, description="cbba: reward discount λ per τ (score Σ c_j λ^(t_j/τ))")
+    cbba_tau_s: float | None = Field(None, gt=0, allow_inf_nan=False,
+                                     description="cbba: discount time scale τ, s (default max_time_s / 10)")
 
     @field_validator("robots")
     @classmethod
@@ -231,7 +238,7 @@ def build_setup(cfg: MissionConfig, seed: int):
     return MissionSetup(mission=cfg.mission, spec=spec, robots=robots, coverage_goal=cfg.coverage_goal,
                         max_time_s=cfg.max_time_s, dt=cfg.dt, failure=failure, record_every_s=cfg.record_every_s,
                         max_rounds=cfg.max_rounds, object_value=cfg.object_value, block_m=cfg.auction_block_m,
-                        value_per_m2=cfg.value_per_m2)
+                        value_per_m2=cfg.value_per_m2, cbba_lambda=cfg.cbba_lambda, cbba_tau_s=cfg.cbba_tau_s)
 
 
 def run(cfg: MissionConfig, seed: int, log) -> dict:
@@ -417,5 +424,5 @@ KIND = register(Kind(
     schema=MissionConfig,
     run=run,
     plot=plot,
-    description="a heterogeneous team executes negotiated vs equal-split/auction/centralized splits of a mission",
+    description="a heterogeneous team executes negotiated vs equal-split/auction/cbba/centralized splits of a mission",
 ))
