@@ -67,7 +67,7 @@ def test_object_inside_an_obstacle_is_refused_before_the_split():
     spec = MapSpec(width=14, height=10, obstacles=[[[6, 4], [8, 4], [8, 6], [6, 6]]],
                    objects=[[3.0, 7.0, 2.0], [7.0, 5.0, 2.0], [11.0, 8.0, 2.0]], drop_zone=(0, 0, 2, 2))
     robots = _team(((2.0, 3.0), (4.0, 2.0), (3.0, 5.0)))
-    for method in ("negotiation", "auction", "centralized", "equal_split"):
+    for method in ("negotiation", "auction", "cbba", "centralized", "equal_split"):
         a = _alloc(method, "objects", robots, spec, obj_xy=spec.objects[:, :2], obj_mass=spec.objects[:, 2])
         assert a.refused == [1], method
         owned = sorted(k for p in a.parts.values() for k in p)

@@ -32,9 +32,9 @@ def test_summary_carries_the_contract_and_is_deterministic():
     cfg = MissionConfig(**SMALL)
     logs = [SeedLog(None, 0), SeedLog(None, 0)]
     s1, s2 = (run(cfg, 0, lg) for lg in logs)
-    assert set(s1["completion_s"]) == {"negotiation", "equal_split", "auction", "centralized"}
+    assert set(s1["completion_s"]) == {"negotiation", "equal_split", "auction", "cbba", "centralized"}
     assert all(v is not None and v > 0 for v in s1["completion_s"].values())
-    best = min(s1["completion_s"][m] for m in ("equal_split", "auction", "centralized"))
+    best = min(s1["completion_s"][m] for m in ("equal_split", "auction", "cbba", "centralized"))
     assert s1["ratio_vs_best_baseline"] == pytest.approx(s1["completion_s"]["negotiation"] / best)
     assert set(s1["distance_m"]) == set(s1["energy_j"]) == {"s", "u", "h"}
     assert _strip_wall(s1) == _strip_wall(s2)
