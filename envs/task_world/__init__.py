@@ -2,7 +2,6 @@
 team execution, allocation methods and whole mission runs."""
 
 from envs.task_world.allocation import METHODS, Allocation, TransportTask, allocate
-from envs.task_world.cbba import CBBAResult, cbba
 from envs.task_world.executors import GridPlanner, boustrophedon, path_length, steer, tsp_order
 from envs.task_world.mission import MISSIONS, MethodResult, MissionSetup, run_method
 from envs.task_world.mission_objects import CoverageGrid, MapSpec, random_map
@@ -12,7 +11,7 @@ from envs.task_world.sensors import cast_rays, comm_adjacency, comm_components
 from envs.task_world.team import Leg, Team
 from envs.task_world.world import StepResult, TaskWorld
 
-__all__ = ["METHODS", "Allocation", "TransportTask", "allocate", "CBBAResult", "cbba", "GridPlanner", "boustrophedon", "path_length",
+__all__ = ["METHODS", "Allocation", "TransportTask", "allocate", "GridPlanner", "boustrophedon", "path_length",
            "steer", "tsp_order", "MISSIONS", "MethodResult", "MissionSetup", "run_method", "CoverageGrid", "MapSpec",
            "random_map", "render_frame", "save_gif", "ROBOT_TYPES", "RobotSpec", "make_robot", "cast_rays",
            "comm_adjacency", "comm_components", "Leg", "Team", "StepResult", "TaskWorld"]
