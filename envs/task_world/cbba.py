@@ -34,12 +34,14 @@ assignment is then made conflict-free by keeping each multiply claimed task with
 from its start (or the end of the previous task) at its speed, plus the task's work time. With
 ``β = ln(1/λ) / τ`` the marginal of inserting ``j`` at position ``n`` is (vectorised over all
 ``n`` and ``j``) ``c_j e^{-β t_j} - (1 - e^{-β Δ}) Σ_{k≥n} c_k e^{-β t_k}``, ``Δ`` the delay the
-insertion causes to the tasks after it. Because delays only lower the later tasks' reward, the
-score has DMG for metric travel times; as a guard where a metric fails slightly (grid geodesics),
-bids are *warped* to be non-increasing along the bundle, ``y = min(c_ij, y_last)`` (Johnson, Ponda,
-Choi & How 2010, "Improving the efficiency of a decentralized tasking algorithm for UAV teams with
-asynchronous communications") — under DMG this changes nothing (greedy marginals already
-decrease). A robot never bids on a task it cannot do (``can``) or whose insertion would make its
+insertion causes to the tasks after it. The paper's convergence proof needs DMG (a task's
+marginal never grows as the path grows); with travel between tasks, best-insertion marginals of
+this score can break it for some geometries (a numerical check on random points in the plane finds
+a larger marginal for a superset path in about one case in ten). So bids are *warped* to be
+non-increasing along the bundle, ``y = min(c_ij, y_last)`` (Johnson, Ponda, Choi & How 2010,
+"Improving the efficiency of a decentralized tasking algorithm for UAV teams with asynchronous
+communications"), which restores the property the proof uses; where the greedy marginals already
+decrease, it changes nothing. The task chosen is still the one of largest true marginal. A robot never bids on a task it cannot do (``can``) or whose insertion would make its
 path end later than its time budget (battery / power, s).
 
 **Defaults.** ``λ = 0.95`` per ``τ = T_max / 10`` (``T_max``: the mission's time limit;
@@ -201,9 +203,8 @@ def cbba(values, start_m, between_m, speed, work_s, *, tau_s: float, lam: float 
         raise ValueError(f"max_bundle must be >= 1, got {max_bundle!r}")
     beta = -np.log(lam) / float(tau_s)
     tol = 1e-12 * max(1.0, float(c.max()) if M else 1.0)
-    start_m = np.where(np.isfinite(start_m), start_m, 0.0)
+    start_m = np.where(np.isfinite(start_m), start_m, 0.0)       # (those tasks are excluded via can)
     work_s = np.where(np.isfinite(work_s), work_s, 0.0)
-    between_m = np.where(np.isfinite(between_m), between_m, 1e12)
 
     y = np.zeros((R, M))
     z = np.full((R, M), -1, np.int64)
@@ -229,16 +230,19 @@ def cbba(values, start_m, between_m, speed, work_s, *, tau_s: float, lam: float 
         t_prev = np.concatenate([[0.0], t])                                      # (L+1,)
         d_in = np.vstack([start_m[i][None, :], between_m[p]]) / speed[i]         # (L+1, M) from prev(n)
         t_j = t_prev[:, None] + d_in + work_s[i][None, :]                       # finish at j if put at n
-        gain = c[None, :] * np.exp(-beta * t_j)
         finish = t_j.copy()
+        delta = np.zeros_like(t_j)
         if L:
             d_out = between_m[:, p].T / speed[i]                                 # (L, M): j -> p[n]
             d_pn = np.concatenate([[start_m[i, p[0]]], between_m[p[:-1], p[1:]]]) / speed[i]
-            delta = np.maximum(d_in[:L] + work_s[i][None, :] + d_out - d_pn[:, None], 0.0)
+            delta[:L] = np.maximum(d_in[:L] + work_s[i][None, :] + d_out - d_pn[:, None], 0.0)
+            finish[:L] = t[-1] + delta[:L]
+        ok = can[i][None, :] & np.isfinite(finish) & (finish <= budget[i] * (1 + 1e-12))
+        t_j, delta = np.where(ok, t_j, 0.0), np.where(ok, delta, 0.0)
+        gain = c[None, :] * np.exp(-beta * t_j)
+        if L:
             tail = np.cumsum((c[p] * np.exp(-beta * t))[::-1])[::-1]             # Σ_{k>=n} c_k e^{-β t_k}
-            gain[:L] -= (1.0 - np.exp(-beta * delta)) * tail[:, None]
-            finish[:L] = t[-1] + delta
-        ok = can[i][None, :] & (finish <= budget[i] * (1 + 1e-12))
+            gain[:L] -= (1.0 - np.exp(-beta * delta[:L])) * tail[:, None]
         gain = np.where(ok, gain, -np.inf)
         gain[:, p] = -np.inf
         pos = np.argmax(gain, axis=0)
