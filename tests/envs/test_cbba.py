@@ -196,3 +196,11 @@ def test_mission_kind_runs_cbba():
     alloc = next(r for r in log.records if r["type"] == "event" and r["event"] == "allocation")
     assert alloc["info"]["converged"] and alloc["info"]["rounds"] >= 1
     assert sum(p["area_m2"] for p in alloc["split"].values()) == pytest.approx(80.0)
+
+
+def test_a_task_unreachable_from_another_is_never_chained_after_it():
+    # two tasks 1 m from the robot but with no way between them (inf), no time preference (λ = 1):
+    # one robot takes one of them; a second robot, farther away, takes the other
+    between = np.array([[0.0, np.inf], [np.inf, 0.0]])
+    res = cbba(np.ones(2), [[1.0, 1.0], [5.0, 5.0]], between, [1.0, 1.0], np.zeros((2, 2)), lam=1.0, tau_s=10.0)
+    assert res.paths == [[0], [1]] and res.converged
