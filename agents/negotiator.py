@@ -357,8 +357,9 @@ class Negotiator:
     def supply(self, seat: int, h: float) -> float | None:
         """Estimated dim seat ``seat`` would claim at clock ``h``, from its public offers: the
         line through its last two claims (a claim finishing by h has dim r·(h − τ) for a robot
-        of rate r and start delay τ, linear in h), or proportional to h with one claim.
-        None before it has offered; for this seat, from its own claims."""
+        of rate r and start delay τ, linear in h), or proportional to h with one claim; for
+        indivisible items the step function of its claims (the claim at the largest clock not
+        above h). None before it has offered; for this seat, from its own claims."""
         total = self.task.total()
         if seat == self.seat:
             hist = self._own_claims
@@ -367,6 +368,9 @@ class Negotiator:
             hist = [(self.clock(k), d) for k, d in enumerate(ds)]
         if not hist:
             return None
+        if self.task.discrete:                  # a step function: what it claimed at the largest
+            at = [d for hm, d in hist if hm <= h * (1 + 1e-12)]     # clock not above h
+            return float(max(at)) if at else float(hist[-1][1] * h / hist[-1][0])
         hk, dk = hist[-1]
         if len(hist) >= 2:
             hp, dp = hist[-2]
@@ -577,6 +581,6 @@ class Negotiator:
         tol = 1e-9 * self._u_scale
         if self.clocked and self.task.discrete:     # not the team's bottleneck
             t = float(self._evaluate(offer)[3][0])
-            if t > self.pace() * self.config.delta ** -(1 + self._stuck) * (1 + 1e-9):
+            if t > self.pace() * (1 + (1 - self.config.delta) * (1 + self._stuck)) * (1 + 1e-9):
                 return False
         return bool(u >= -tol and u >= self.desired_utility() - tol)  # never a loss-making part

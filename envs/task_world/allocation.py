@@ -113,8 +113,9 @@ class TransportTask(ForagingTask):
     ``team_lift_above`` kg count as mass / 2 against the owner's payload (see module docstring).
     """
 
-    def __init__(self, objects, drop, geo: dict, *, team_lift_above: float, deadline_s=None) -> None:
-        super().__init__(objects, deadline_s=deadline_s)
+    def __init__(self, objects, drop, geo: dict, *, team_lift_above: float, deadline_s=None,
+                 horizon_s=None) -> None:
+        super().__init__(objects, deadline_s=deadline_s, horizon_s=horizon_s)
         self.drop = np.asarray(drop, float)
         self.geo = geo
         self.team_lift_above = float(team_lift_above)
@@ -147,13 +148,15 @@ def allocate(method: str, work, specs, positions, batteries, planners: list[Grid
              rng: np.random.Generator, free_area=None, obj_xy=None, obj_mass=None, obj_ids=None,
              object_value: float = 200.0, value_per_m2: float = 1.0, max_rounds: int = 200,
              block_m: float = 4.0, cbba_lambda: float = DEFAULT_LAMBDA,
-             cbba_tau_s: float = DEFAULT_TAU_S) -> Allocation:
+             cbba_tau_s: float = DEFAULT_TAU_S, horizon_s: float | None = None) -> Allocation:
     """Split ``work`` (a shapely polygon, or ``"objects"`` with obj_* arrays) among ``specs``.
 
     positions (R, 2) m and batteries (R,) J are the robots' current ones (re-allocation after a
     failure uses the survivors' state). ``free_area``: the map's free space (for block areas).
     ``max_rounds``: negotiation offers / CBBA consensus rounds before giving up; ``cbba_lambda``,
-    ``cbba_tau_s``: CBBA's time discount λ per τ s (see :mod:`envs.task_world.cbba`)."""
+    ``cbba_tau_s``: CBBA's time discount λ per τ s (see :mod:`envs.task_world.cbba`);
+    ``horizon_s``: the public mission horizon over which the negotiated work loses its value
+    (the mission's remaining time; :mod:`agents.utility`)."""
     if method not in METHODS:
         raise ValueError(f"unknown allocation method {method!r}; allowed: {', '.join(METHODS)}")
     if method == "cbba":
@@ -164,13 +167,13 @@ def allocate(method: str, work, specs, positions, batteries, planners: list[Grid
     names = [s.name for s in specs]
     if isinstance(work, str):
         return _allocate_objects(method, specs, robots, names, positions, planners, world_spec, rng,
-                                 obj_xy, obj_mass, obj_ids, object_value, max_rounds, disc)
+                                 obj_xy, obj_mass, obj_ids, object_value, max_rounds, disc, horizon_s)
     return _allocate_area(method, work, specs, robots, names, positions, rng, free_area, value_per_m2,
-                          max_rounds, block_m, disc, world_spec=world_spec)
+                          max_rounds, block_m, disc, world_spec=world_spec, horizon_s=horizon_s)
 
 
 # ----------------------------------------------------------------------------- areas
-def _area_task(region, value_per_m2, world_spec=None) -> AreaTask:
+def _area_task(region, value_per_m2, world_spec=None, horizon_s=None) -> AreaTask:
     """The negotiated area: ``region`` as it is (holes = obstacles, several components allowed).
 
     With the map, travel to a part is priced with shortest-path distances around the obstacles
@@ -178,7 +181,7 @@ def _area_task(region, value_per_m2, world_spec=None) -> AreaTask:
     polys = [shapely.geometry.polygon.orient(p, 1.0) for p in polygons_of(region) if p.area > 0]
     geom = polys[0] if len(polys) == 1 else MultiPolygon(polys)
     metric = _public_travel(world_spec) if world_spec is not None and len(world_spec.obstacles) else None
-    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric)
+    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric, horizon_s=horizon_s)
 
 
 def _public_travel(world_spec):
@@ -215,7 +218,7 @@ def _public_travel(world_spec):
 
 
 def _allocate_area(method, region, specs, robots, names, positions, rng, free_area, value_per_m2, max_rounds,
-                   block_m, disc, world_spec=None) -> Allocation:
+                   block_m, disc, world_spec=None, horizon_s=None) -> Allocation:
     R = len(robots)
     if R == 1:
         return Allocation(method, {names[0]: region}, {"agreed": True})
@@ -230,7 +233,7 @@ def _allocate_area(method, region, specs, robots, names, positions, rng, free_ar
         return _auction_area(region, specs, robots, names, positions, free_area, block_m)
     if method == "cbba":
         return _cbba_area(region, robots, names, positions, free_area, block_m, value_per_m2, disc, max_rounds)
-    task = _area_task(region, value_per_m2, world_spec)
+    task = _area_task(region, value_per_m2, world_spec, horizon_s)
     if method == "centralized":
         plan = centralized_plan(task, robots)
         tau = np.array([task.distance_to(r.position) / r.speed for r in robots])
@@ -330,7 +333,7 @@ def _cbba_area(region, robots, names, positions, free_area, block_m, value_per_m
 
 # ----------------------------------------------------------------------------- objects
 def _allocate_objects(method, specs, robots, names, positions, planners, world_spec, rng, obj_xy, obj_mass, obj_ids,
-                      object_value, max_rounds, disc) -> Allocation:
+                      object_value, max_rounds, disc, horizon_s=None) -> Allocation:
     x0, y0, x1, y1 = world_spec.drop_zone
     drop = np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0])
     obj_xy = np.asarray(obj_xy, float).reshape(-1, 2)
@@ -356,7 +359,7 @@ def _allocate_objects(method, specs, robots, names, positions, planners, world_s
         return Allocation(method, empty, {"agreed": True}, refused)
     objs = np.column_stack([obj_xy[keep], np.full(len(keep), object_value), obj_mass[keep]])
     geo = {p: (d_sd, d_od[keep], ok[keep]) for p, (d_sd, d_od, ok) in geo.items()}
-    task = TransportTask(objs, drop, geo, team_lift_above=lift_above)
+    task = TransportTask(objs, drop, geo, team_lift_above=lift_above, horizon_s=horizon_s)
     info: dict = {}
     if R == 1:
         owner = np.zeros(len(keep), np.int64)

@@ -162,7 +162,8 @@ def run_method(setup: MissionSetup, method: str, seed: int, frame_every_s: float
         kw = dict(rng=rng, free_area=free_area, max_rounds=setup.max_rounds, object_value=setup.object_value,
                   value_per_m2=setup.value_per_m2,
                   block_m=setup.block_m, cbba_lambda=setup.cbba_lambda,
-                  cbba_tau_s=setup.cbba_tau_s if setup.cbba_tau_s is not None else default_tau_s(setup.max_time_s))
+                  cbba_tau_s=setup.cbba_tau_s if setup.cbba_tau_s is not None else default_tau_s(setup.max_time_s),
+                  horizon_s=max(setup.max_time_s - world.time, setup.dt))
         if not areal:
             kw.update(obj_xy=world.obj_pos[obj_ids], obj_mass=world.obj_mass[obj_ids], obj_ids=obj_ids)
         alloc = allocate(method, work, specs, world.pos[idx], world.battery[idx], [planners[i] for i in idx],

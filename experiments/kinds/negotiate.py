@@ -24,9 +24,8 @@ Random sets: ``[random]`` (see :class:`RandomSpec`) replaces ``[task]`` and ``[[
 two are mutually exclusive). Seed ``s`` negotiates task type ``task_types[s % len]`` on the
 instance :func:`negotiation.instances.random_instance` draws from ``s`` — public data only, no
 deadline — so ``seeds = 60`` is 60 instances; discrete instances are capped so that ``R^M``
-stays within ``enumerate_limit`` (and the planner's exact enumeration). ``horizon`` goes to the
-task as ``horizon_s`` where the task type's constructor takes it (checked with ``inspect``;
-the same for ``[task] horizon``). The final record of each seed names its ``task_type``,
+stays within ``enumerate_limit`` (and the planner's exact enumeration). ``horizon`` goes to
+every drawn task as its ``horizon_s``. The final record of each seed names its ``task_type``,
 ``n_robots`` and, for random sets, the drawn ``task`` and ``robots`` tables.
 
 Cross-seed summary (:func:`aggregate`, the kind's ``Kind.aggregate`` hook, which the runner
@@ -42,19 +41,18 @@ Task data: ``area``: ``polygon`` (m); ``foraging``: ``objects`` ([x, y, value] o
 limit) and ``value`` (reward per m² / per m / per point / per relay; foraging objects carry
 their own values).
 
-What drives the split: each robot opens by claiming its ideal part — the biggest one its hard
-limits (deadline, battery, payload, skills) allow while it still pays — and shrinks its claim
-by ``delta`` per offer; the rest is shared in proportion to the others' first claims. So the
-deadline (or batteries) is what turns private capabilities into different claims. With a
-binding deadline (the bundled configs use 1.2–1.25 × the optimum makespan) the measured
-makespan ratios are 1.00–1.2; with no deadline and no battery every robot claims the whole
-task, the split is about equal in dim, and the ratio degrades (measured 1.57–1.77 on the
-bundled areas without deadline).
+What drives the split (issue 12): the task's public ``horizon`` (s, default 1800) — each unit
+of work is worth ``value · (1 − t/H)`` when finished at ``t`` (:mod:`agents.utility`). A
+robot's k-th claim is the part it finishes within ``H · delta^k`` (:class:`agents.Negotiator`):
+its private speed, sensor width and position set the claim's size; each offer grows every
+seat's claim, estimated from its public offers, to the common clock at which they fill the
+task. No robot reads another's capabilities, and no bundled config holds a figure derived
+from the optimum; ``deadline`` is an optional public hard limit. Measured figures: README and
+BENCHMARKS.md (``benchmarks/negotiation_random.py``).
 """
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from pathlib import Path
@@ -82,10 +80,10 @@ class TaskSpec(StrictModel):
     points: list[list[float]] | None = Field(None, description="target_points: [[x, y], ...], m")
     curve: list[list[float]] | None = Field(None, description="perimeter: closed [[x, y], ...], m")
     relays: list[list[float]] | None = Field(None, description="comm_range: [[x, y, z, r], ...], m")
-    deadline: float | None = Field(None, gt=0, description="mission deadline, s (hard limit; it shapes the opening claims)")
+    deadline: float | None = Field(None, gt=0, description="mission deadline, s (an optional public hard limit)")
     value: float | None = Field(None, gt=0, description="reward per unit dim (not for foraging)")
-    horizon: float | None = Field(None, gt=0, description="mission horizon, s, over which the value of "
-                                  "work declines (passed as `horizon_s` where the task type takes it)")
+    horizon: float = Field(1800.0, gt=0, description="public mission horizon, s, over which the value of "
+                           "work declines linearly to zero (what makes time matter)")
 
     @model_validator(mode="after")
     def _data_matches_type(self):
@@ -105,20 +103,8 @@ class TaskSpec(StrictModel):
         kw = {TASK_DATA[self.type]: getattr(self, TASK_DATA[self.type]), "deadline_s": self.deadline}
         if self.value is not None:
             kw[VALUE_KW[self.type]] = self.value
-        if self.horizon is not None and takes_horizon(self.type):
-            kw["horizon_s"] = self.horizon
+        kw["horizon_s"] = self.horizon
         return make_task(self.type, **kw)
-
-
-def takes_horizon(task_type: str) -> bool:
-    """Whether the task type's constructor accepts ``horizon_s`` (checked at build time: the
-    mission horizon is being added to the tasks separately; until then it is not passed)."""
-    from negotiation import TASK_TYPES
-
-    try:
-        return "horizon_s" in inspect.signature(TASK_TYPES[task_type].__init__).parameters
-    except (KeyError, TypeError, ValueError):
-        return False
 
 
 class RobotSpec(StrictModel):
@@ -187,8 +173,7 @@ class RandomSpec(StrictModel):
                              description="objects / points [low, high] (capped so R^M <= enumerate_limit)")
     mass: list[float] | None = Field(None, description="foraging object masses [low, high], kg (none = no masses)")
     far_fraction: float = Field(0.2, ge=0, le=1, description="probability that a robot starts far away (3-8 sizes)")
-    horizon: float = Field(1800.0, gt=0, description="mission horizon of every task, s (passed where the "
-                                                     "task type takes `horizon_s`)")
+    horizon: float = Field(1800.0, gt=0, description="public mission horizon of every task, s")
 
     @field_validator("task_types")
     @classmethod
@@ -230,7 +215,7 @@ class RandomSpec(StrictModel):
 class NegotiateConfig(ExperimentConfig):
     kind: Literal["negotiate"] = "negotiate"
     task: TaskSpec | None = Field(default_factory=lambda: TaskSpec(
-        type="area", polygon=[[0, 0], [60, 0], [60, 40], [0, 40]], deadline=500.0),
+        type="area", polygon=[[0, 0], [60, 0], [60, 40], [0, 40]]),
         description="the task (not with [random])")
     robots: list[RobotSpec] | None = Field(default_factory=_default_robots,
                                            description="the team (not with [random])")
@@ -371,7 +356,8 @@ def run(cfg: NegotiateConfig, seed: int, log) -> dict:
         "utilities": res.utilities, "dims": res.dims, "times_s": res.times_s,
         "makespan_s": ratios["makespan_s"], "optimal_makespan_s": plan.makespan_s,
         "makespan_ratio": ratios["makespan_ratio"], "cost": ratios["cost"], "optimal_cost": plan.cost,
-        "cost_ratio": ratios["cost_ratio"], "utility_spread": (max(u) - min(u)) if u else None,
+        "cost_ratio": ratios["cost_ratio"] if ratios["cost_ratio"] is not None and np.isfinite(ratios["cost_ratio"]) else None,
+        "utility_spread": (max(u) - min(u)) if u else None,
         "plan_shares": shares,
         "starved": starved_robots(res.dims, shares, float(task.total())) if res.agreed else None,
         "protocol_errors": len(res.errors), "wall_s": time.perf_counter() - t0,

@@ -26,7 +26,8 @@ def test_summary_has_the_contract_figures_and_records_per_round():
     assert KEYS <= set(out)
     assert out["agreed"] and set(out["dims"]) == {"fast", "slow"}
     assert sum(out["dims"].values()) == pytest.approx(2400.0)
-    assert out["makespan_ratio"] >= 1.0 and out["cost_ratio"] >= 1.0
+    assert out["makespan_ratio"] >= 1.0
+    assert out["cost_ratio"] is None                 # no robot has an operating cost: no cost ratio
     rounds = [r for r in log.records if not r.get("final")]
     assert len(rounds) == out["rounds"] and rounds[-1]["round"] == out["rounds"]
     assert set(rounds[0]["dims"]) == {"fast", "slow"} and set(rounds[0]["utilities"]) == {"fast", "slow"}
@@ -50,6 +51,7 @@ def test_bundled_configs_parse_and_name_their_task():
         cfg = NegotiateConfig.model_validate(tomllib.loads(text))
         if cfg.random is not None:
             continue                       # a random set: its tasks are drawn per seed
+        assert cfg.task.deadline is None, f"{f.name}: a bundled deadline would encode the optimum"
         types.add((cfg.task.type, len(cfg.robots)))
     for t in ("area", "foraging", "target_points"):
         assert {(t, 2), (t, 3), (t, 5)} <= types

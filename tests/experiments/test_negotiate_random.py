@@ -95,22 +95,13 @@ def test_bad_random_range_on_the_cli_exits_2_naming_the_key(cli, tmp_path):
     assert run_dirs(tmp_path / "out") == []
 
 
-def test_horizon_reaches_the_task_only_where_the_constructor_takes_it(monkeypatch):
-    import negotiation
-    from negotiation.area import AreaTask
-
+def test_horizon_reaches_every_task_as_its_public_horizon():
     poly = [[0, 0], [10, 0], [10, 10], [0, 10]]
-    assert not hasattr(TaskSpec(type="area", polygon=poly, horizon=900.0).build(), "horizon_s")
-
-    class HorizonArea(AreaTask):
-        def __init__(self, polygon, *, horizon_s=None, **kw):
-            super().__init__(polygon, **kw)
-            self.horizon_s = horizon_s
-
-    monkeypatch.setitem(negotiation.TASK_TYPES, "area", HorizonArea)
     assert TaskSpec(type="area", polygon=poly, horizon=900.0).build().horizon_s == 900.0
-    cfg = NegotiateConfig(random={"task_types": ["area"], "horizon": 600.0})
+    assert TaskSpec(type="area", polygon=poly).build().horizon_s == 1800.0
+    cfg = NegotiateConfig(random={"task_types": ["area", "foraging"], "horizon": 600.0})
     assert cfg.instance(0)[0].build().horizon_s == 600.0
+    assert cfg.instance(1)[0].build().horizon_s == 600.0
 
 
 def test_by_task_type_medians_percentiles_worst_and_starved_counts():
