@@ -129,6 +129,9 @@ class Negotiator:
         self._t_ideal: float | None = None
         self._ck = 0                                 # clock index of the next claim
         self._pace: float | None = None
+        self._public: dict[int, list[tuple[float, float]]] = {}  # seat -> public (clock, dim) points
+        self._n_offers: dict[int, int] = {}          # seat -> offers seen from it
+        self._offers: dict[int, list[np.ndarray]] = {}   # seat -> its offers, in order
         if task.discrete:
             self._candidates = task.enumerate_offers(self.R, int(self.config.enumerate_limit))
 
@@ -239,9 +242,13 @@ class Negotiator:
                             f = f + 0.5 * cfg.mismatch_weight * (dims[:, j] - ov) / total
             return f
 
-        return self._minimize(purpose, fitness, to_offer)
+        extra = None
+        if use_claims and task.divisible and claims:     # the others' own placements are good starts
+            extra = np.vstack([y for _, y in claims])
+        return self._minimize(purpose, fitness, to_offer, extra=extra)
 
-    def _minimize(self, purpose: str, fitness, to_offer=np.atleast_2d, ea: EAConfig | None = None):
+    def _minimize(self, purpose: str, fitness, to_offer=np.atleast_2d, ea: EAConfig | None = None,
+                  extra: np.ndarray | None = None):
         """Complete search over the enumerated discrete offers, else the EA warm-started from
         this purpose's memory; returns (offer, fitness)."""
         cfg = self.config
@@ -257,6 +264,9 @@ class Negotiator:
             self.evaluations += len(self._candidates)
             return np.asarray(best, dtype=float), best_f
         init = self._memory.get(purpose)
+        if extra is not None:
+            init = extra if init is None else np.vstack([init, extra])
+            init = init[: (ea or cfg.ea).pop_size]
         res = minimize(fitness, self.task.search_bounds(self.R), self.rng, config=ea or cfg.ea, init=init)
         self.evaluations += res.evaluations
         order = np.argsort(res.fitness, kind="stable")[: cfg.memory]
@@ -355,28 +365,74 @@ class Negotiator:
         return self._minimize("claim", fitness, solve, self.config.claim_ea)[0]
 
     def supply(self, seat: int, h: float) -> float | None:
-        """Estimated dim seat ``seat`` would claim at clock ``h``, from its public offers: the
-        line through its last two claims (a claim finishing by h has dim r·(h − τ) for a robot
-        of rate r and start delay τ, linear in h), or proportional to h with one claim; for
-        indivisible items the step function of its claims (the claim at the largest clock not
-        above h). None before it has offered; for this seat, from its own claims."""
+        """Estimated dim seat ``seat`` would claim at clock ``h``. A claim finishing by h has
+        dim ``r·(h − τ)`` for a robot of rate r and start delay τ — linear in h — so for
+        divisible tasks this is the line through the seat's last two points (:meth:`_line`):
+        its own claims for this seat, the public points of its offers for the others
+        (:meth:`_record_public`). For indivisible items, the step function of its claims (the
+        claim at the largest clock not above h). None before it has offered."""
         total = self.task.total()
-        if seat == self.seat:
-            hist = self._own_claims
-        else:
-            ds = self.claim_dims.get(seat, [])
-            hist = [(self.clock(k), d) for k, d in enumerate(ds)]
+        if self.task.discrete:
+            if seat == self.seat:
+                hist = self._own_claims
+            else:
+                hist = [(self.clock(k), d) for k, d in enumerate(self.claim_dims.get(seat, []))]
+            if not hist:
+                return None
+            at = [d for hm, d in hist if hm <= h * (1 + 1e-12)]     # a step function
+            return float(max(at)) if at else float(hist[-1][1] * h / hist[-1][0])
+        return self._line(self._own_claims if seat == self.seat else self._public.get(seat, []), h, total)
+
+    @staticmethod
+    def _line_params(hist, total: float):
+        """(h0, d0, slope) of the line through the last two points of ``hist`` at distinct
+        clocks below the cap (slope > 0), else the proportional line through the last point;
+        None without points."""
         if not hist:
             return None
-        if self.task.discrete:                  # a step function: what it claimed at the largest
-            at = [d for hm, d in hist if hm <= h * (1 + 1e-12)]     # clock not above h
-            return float(max(at)) if at else float(hist[-1][1] * h / hist[-1][0])
         hk, dk = hist[-1]
-        if len(hist) >= 2:
-            hp, dp = hist[-2]
-            if hp > hk and dk < dp < total * (1 - 1e-9):
-                return float(np.clip(dk + (dp - dk) / (hp - hk) * (h - hk), 0.0, total))
-        return float(np.clip(dk * h / hk, 0.0, total)) if hk > 0 else float(dk)
+        for hp, dp in reversed(hist[:-1]):
+            if abs(hp - hk) > 1e-9 * max(hp, hk) and max(dp, dk) < total * (1 - 1e-9):
+                slope = (dp - dk) / (hp - hk)
+                if slope > 0:
+                    return hk, dk, slope
+                break
+        return hk, dk, (dk / hk if hk > 0 else 0.0)
+
+    def _line(self, hist, h: float, total: float) -> float | None:
+        p = self._line_params(hist, total)
+        if p is None:
+            return None
+        hk, dk, slope = p
+        return float(np.clip(dk + slope * (h - hk), 0.0, total))
+
+    def _record_public(self, offer, sender: int) -> None:
+        """Add the public point of ``sender``'s offer to its line. Before every other seat has
+        a point, a proposer's own part is its claim at its clock (``H·δ^k``, k = its offers so
+        far). After that, every part of an offer is its seat's claim at one common clock
+        ``h*`` (:meth:`_clocked_shares`), the others' from the same public lines every seat
+        keeps, so ``h*`` is read off another seat's part through that seat's public line, and
+        ``(h*, sender's part)`` is a point on the sender's line."""
+        R, total = self.R, self.task.total()
+        d = self.task.dims(np.atleast_2d(offer), R)[0]
+        k = self._n_offers.get(sender, 0)
+        self._n_offers[sender] = k + 1
+        if not all(self._public.get(j) for j in range(R) if j != sender):
+            self._public.setdefault(sender, []).append((self.clock(k), float(d[sender])))
+            return
+        best = None
+        for j in range(R):
+            if j == sender or not (0 < d[j] < total * (1 - 1e-9)):
+                continue
+            p = self._line_params(self._public[j], total)
+            if p is not None and p[2] > 0 and (best is None or d[j] > best[1]):
+                best = (j, d[j], p)
+        if best is None:
+            return
+        _, dj, (hk, dk, slope) = best
+        hs = hk + (dj - dk) / slope
+        if hs > 0:
+            self._public.setdefault(sender, []).append((float(hs), float(d[sender])))
 
     def _fill_clock(self, h: float) -> float | None:
         """The common clock ``h*`` at which the claims (every seat's :meth:`supply`) exactly
@@ -489,6 +545,9 @@ class Negotiator:
         if sender != self.seat:
             x = np.asarray(offer, dtype=float).copy()
             self.claims[int(sender)] = x
+            self._offers.setdefault(int(sender), []).append(x)
+            if self.clocked and self.task.divisible:
+                self._record_public(x, int(sender))
             self.claim_dims.setdefault(int(sender), []).append(float(self.task.dims(x, self.R)[0, int(sender)]))
             if self.task.discrete and self.clocked:     # (clock, set) of each of its claims
                 k = len(self.claim_dims[int(sender)]) - 1
@@ -525,6 +584,7 @@ class Negotiator:
         task = self.task
         if task.divisible:
             x, _ = self._search("propose", None, use_claims=True, shares=self._clocked_shares(h, d))
+            self._record_public(x, self.seat)
         else:
             x = self._propose_discrete(h, xc)
             lab = task.labels(x, self.R)[0]
