@@ -31,6 +31,35 @@ protocol (:mod:`negotiation.protocol`), bilateral or multilateral:
   agreement.
 - ``observe(offer, sender)`` — records the sender's claim (its own part in that offer).
 
+**With a public horizon** (``task.horizon_s = H``; issue 12 — every bundled config and mission
+has one) the negotiator follows a *clock* instead, Rubinstein's δ read as the cost of delay:
+
+- its k-th claim is the best part it finishes within ``h_k = H·δ^k`` (and its battery and the
+  task's deadline): :meth:`claim_at`. Under the time-discounted value of :mod:`agents.utility`
+  every unit finished before H adds value, so the claim is the *largest* part it can finish by
+  ``h_k`` — for an area at coverage rate c and start delay τ, ``c·(h_k − τ)``: private speed,
+  sensor width and distance set its size, and a faster twin never claims less. For a robot
+  already at the task this is the seed's dim(T(t)) = δ·dim(T(t−1)); with travel it shrinks a
+  little faster. The claim is searched with the EA over placements, the own dim solved per
+  placement by secant steps on the robot's own time model.
+- *divisible tasks*: claims are linear in the clock, ``r·(h − τ)``, so every seat's public
+  offers put points on its claim line (:meth:`supply`, :meth:`_record_public`). Each offer gives
+  every seat, the proposer included, its claim at the common clock ``h*`` at which the claims
+  exactly fill the task (:meth:`_clocked_shares`) — equal finish times, the makespan optimum
+  when the lines are right — and the EA only places the parts (own utility, others' last claims
+  kept inside their parts). Before every seat has offered, the proposer claims its part and
+  shares the rest in proportion to the others' first claims.
+- *indivisible items*: the proposer keeps its claim and assigns the rest by least estimated
+  makespan, another seat's time for a set bounded by the clocks of its public claims that
+  contain it (:meth:`_propose_discrete`); a responder also rejects a part that would take it
+  longer than the team's *pace* (the clock at which the claim lines fill the task,
+  :meth:`pace`), with a δ step of slack per own offer made below the pace.
+- ``respond``: accept when the part is acceptable and worth at least the claim at its next
+  clock (Rubinstein's rule, as above), never a non-empty part that earns nothing. A task that
+  no robot profits from therefore ends at the round limit.
+
+No seat reads another's capabilities: everything it knows of the others is their offers.
+
 Search: a real-coded EA (:func:`evolution.ea.minimize`), warm-started from this agent's last
 best points for the same purpose ("learning", slides 3.3), or, for discrete tasks small enough
 (R^M <= ``enumerate_limit``), complete enumeration of all owner vectors (the slides' complete
@@ -643,4 +672,6 @@ class Negotiator:
             t = float(self._evaluate(offer)[3][0])
             if t > self.pace() * (1 + (1 - self.config.delta) * (1 + self._stuck)) * (1 + 1e-9):
                 return False
+        if self.clocked and u <= tol and float(self.evaluate(offer)[2][0]) > 0:
+            return False                            # work that earns nothing is not a deal
         return bool(u >= -tol and u >= self.desired_utility() - tol)  # never a loss-making part
