@@ -98,10 +98,10 @@ class NegotiatorConfig:
     mismatch_weight: weight of the others' claim mismatch; enumerate_limit: largest number of
     discrete offers searched exhaustively; memory: warm-start points kept per search purpose."""
 
-    delta: float = 0.9
-    ea: EAConfig = field(default_factory=lambda: EAConfig(pop_size=20, generations=15, elite=2,
+    delta: float = 0.7
+    ea: EAConfig = field(default_factory=lambda: EAConfig(pop_size=14, generations=8, elite=2,
                                                          mutation_rate=0.3, mutation_sigma=0.1))
-    claim_ea: EAConfig = field(default_factory=lambda: EAConfig(pop_size=16, generations=6, elite=2,
+    claim_ea: EAConfig = field(default_factory=lambda: EAConfig(pop_size=10, generations=4, elite=2,
                                                                mutation_rate=0.3, mutation_sigma=0.1))
     mismatch_weight: float = 1.0
     enumerate_limit: int = 50_000

@@ -235,8 +235,15 @@ class AreaTask(SweepTask):
         return s0 + t
 
     def _element_coords(self, X, R):
+        X = np.ascontiguousarray(np.atleast_2d(X), dtype=float)
+        key = (R, X.shape, X.tobytes())
+        cache = getattr(self, "_coords_cache", None)
+        if cache is not None and cache[0] == key:        # one population asked by several stats
+            return cache[1]
         u = self._unit(X)
-        return u @ self.points.T, self.cut_offsets(X, R)
+        out = (u @ self.points.T, self.cut_offsets(X, R))
+        self._coords_cache = (key, out)
+        return out
 
     def part_stats(self, X, R: int, i: int, position) -> PartStats:
         X = np.atleast_2d(X)

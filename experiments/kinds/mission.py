@@ -23,7 +23,8 @@ robot -> [x, y]) every ``record_every_s``; ``type = "event"`` (method, event = a
 failure | renegotiation | help, t, split, ...). Summary: ``completion_s`` (method -> s, null when
 not completed by ``max_time_s``), ``completed``, ``ratio_vs_best_baseline`` (negotiation / best
 completed baseline), ``distance_m`` / ``energy_j`` / ``idle_s`` (robot -> value, for the
-negotiated run), the same per method in ``*_by_method``, ``negotiation`` (agreed, rounds,
+negotiated run), the same per method in ``*_by_method``, ``planned_makespan_s`` (method -> the
+allocation's own makespan estimate, s, where it has one), ``negotiation`` (agreed, rounds,
 messages, fallback), ``renegotiations``, ``refused_objects``, ``final`` per method, ``wall_s``.
 """
 
@@ -281,6 +282,7 @@ def run(cfg: MissionConfig, seed: int, log) -> dict:
         "distance_m_by_method": {m: r.distance_m for m, (r, _) in results.items()},
         "energy_j_by_method": {m: r.energy_j for m, (r, _) in results.items()},
         "idle_s_by_method": {m: r.idle_s for m, (r, _) in results.items()},
+        "planned_makespan_s": {m: r.info.get("planned_makespan_s") for m, (r, _) in results.items()},
         "final": {m: r.final for m, (r, _) in results.items()},
         "renegotiations": {m: sum(e["event"] == "renegotiation" for e in r.events) for m, (r, _) in results.items()},
         "refused_objects": {m: r.final["objects_refused"] for m, (r, _) in results.items()},

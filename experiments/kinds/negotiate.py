@@ -221,11 +221,11 @@ class NegotiateConfig(ExperimentConfig):
                                            description="the team (not with [random])")
     random: RandomSpec | None = Field(None, description="a random instance set instead of [task] and "
                                                         "[[robots]]: one instance per seed")
-    delta: float = Field(0.9, gt=0, lt=1, description="demand shrink factor per own offer")
+    delta: float = Field(0.7, gt=0, lt=1, description="clock (or demand) shrink factor per own offer")
     max_rounds: int = Field(300, ge=1, le=100_000, description="offers before giving up")
     timeout_s: float | None = Field(None, gt=0, description="wall-clock wait limit per message, s")
-    pop_size: int = Field(20, ge=4, le=10_000, description="EA population per search")
-    generations: int = Field(15, ge=0, le=10_000, description="EA generations per search")
+    pop_size: int = Field(14, ge=4, le=10_000, description="EA population per offer search")
+    generations: int = Field(8, ge=0, le=10_000, description="EA generations per offer search")
     enumerate_limit: int = Field(50_000, ge=0, le=10_000_000,
                                  description="discrete tasks: complete search up to this many offers")
 

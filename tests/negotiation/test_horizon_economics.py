@@ -10,12 +10,11 @@ import shapely
 
 from agents import Negotiator, NegotiatorConfig, PartStats, Robot, evaluate_part
 from agents.utility import discount_factor
-from evolution import EAConfig
 from negotiation import AreaTask, ForagingTask, PerimeterTask, centralized_plan, negotiate, plan_ratios
 
 RECT = [[0, 0], [60, 0], [60, 40], [0, 40]]
 L_SHAPE = [[0, 0], [60, 0], [60, 25], [30, 25], [30, 40], [0, 40]]
-CFG = NegotiatorConfig(delta=0.8, ea=EAConfig(pop_size=14, generations=8, elite=2, mutation_rate=0.3))
+CFG = NegotiatorConfig()                       # the defaults: delta 0.7, small warm-started searches
 
 
 def test_discount_factor_is_the_mean_of_the_linear_decline_by_direct_integration():

@@ -12,7 +12,8 @@ from negotiation import (AreaTask, CommRangeTask, ForagingTask, PerimeterTask, T
                          centralized_plan, negotiate, plan_ratios)
 
 RECT = [[0, 0], [60, 0], [60, 40], [0, 40]]
-CFG = NegotiatorConfig(ea=EAConfig(pop_size=14, generations=8))
+# the seed-literal path (no horizon: claims shrink by delta from the ideal dim, deadlines bind)
+CFG = NegotiatorConfig(delta=0.9, ea=EAConfig(pop_size=14, generations=8))
 
 
 def team(n):
