@@ -272,8 +272,23 @@ class Negotiator:
             return f
 
         extra = None
-        if use_claims and task.divisible and claims:     # the others' own placements are good starts
-            extra = np.vstack([y for _, y in claims])
+        if use_claims and task.divisible and claims:     # the others' own placements are good starts,
+            extra = np.vstack([y for _, y in claims])    # and each re-ordered by where the claims lie
+            if shares is not None and hasattr(task, "sweep_coords"):
+                masks = dict(claim_masks)
+                own = self._claims_at.get(self._own_claims[-1][0], (None,))[0] if self._own_claims else None
+                if own is not None:
+                    masks[self.seat] = task.labels(own, R)[0] == self.seat
+                    extra = np.vstack([extra, own[None]])
+                c = task.sweep_coords(extra)
+                rows = []
+                for x, cx in zip(extra, c):
+                    at = np.array([float((cx[masks[j]] * w[masks[j]]).sum() / w[masks[j]].sum())
+                                   if j in masks and masks[j].any() else float(np.median(cx)) for j in range(R)])
+                    y = x.copy()
+                    y[1 + R:1 + 2 * R] = (np.argsort(np.argsort(at, kind="stable"), kind="stable") + 0.5) / R
+                    rows.append(y)
+                extra = np.vstack([np.asarray(rows), extra])
         return self._minimize(purpose, fitness, to_offer, extra=extra)
 
     def _minimize(self, purpose: str, fitness, to_offer=np.atleast_2d, ea: EAConfig | None = None,
@@ -410,7 +425,29 @@ class Negotiator:
                 return None
             at = [d for hm, d in hist if hm <= h * (1 + 1e-12)]     # a step function
             return float(max(at)) if at else float(hist[-1][1] * h / hist[-1][0])
-        return self._line(self._own_claims if seat == self.seat else self._public.get(seat, []), h, total)
+        if seat == self.seat:
+            return self._own_line(h)
+        pts = [(hm, d) for hm, d in self._public.get(seat, []) if d < total * (1 - 1e-9)]
+        return self._line(pts, h, total) if pts else None     # a capped claim is a lower bound only
+
+    def _own_line(self, h: float) -> float | None:
+        """This seat's own claim line: through its claims at its last clock and the next ones
+        down the schedule (private, exact; computed as needed and cached — they are the claims
+        it would make next anyway), skipping claims capped at the whole task."""
+        if not self._own_claims:
+            return None
+        total = self.task.total()
+        k0 = self._ck - 1
+        pts = []
+        for k in range(k0, k0 + 40):
+            d = self.claim_at(self.clock(k))[2]
+            if d < total * (1 - 1e-9):
+                pts.append((self.clock(k), d))
+            if len(pts) == 2 or (pts and d <= 0):
+                break
+        if not pts:
+            return total
+        return self._line(pts[::-1], h, total)
 
     @staticmethod
     def _line_params(hist, total: float):
@@ -435,6 +472,10 @@ class Negotiator:
         hk, dk, slope = p
         return float(np.clip(dk + slope * (h - hk), 0.0, total))
 
+    def _has_line(self, seat: int) -> bool:
+        total = self.task.total()
+        return any(d < total * (1 - 1e-9) for _, d in self._public.get(seat, []))
+
     def _record_public(self, offer, sender: int) -> None:
         """Add the public point of ``sender``'s offer to its line. Before every other seat has
         a point, a proposer's own part is its claim at its clock (``H·δ^k``, k = its offers so
@@ -446,14 +487,14 @@ class Negotiator:
         d = self.task.dims(np.atleast_2d(offer), R)[0]
         k = self._n_offers.get(sender, 0)
         self._n_offers[sender] = k + 1
-        if not all(self._public.get(j) for j in range(R) if j != sender):
+        if not all(self._has_line(j) for j in range(R) if j != sender):
             self._public.setdefault(sender, []).append((self.clock(k), float(d[sender])))
             return
         best = None
         for j in range(R):
             if j == sender or not (0 < d[j] < total * (1 - 1e-9)):
                 continue
-            p = self._line_params(self._public[j], total)
+            p = self._line_params([(hm, dm) for hm, dm in self._public[j] if dm < total * (1 - 1e-9)], total)
             if p is not None and p[2] > 0 and (best is None or d[j] > best[1]):
                 best = (j, d[j], p)
         if best is None:

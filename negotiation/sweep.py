@@ -91,6 +91,13 @@ class SweepTask(Task):
         c[:, -1] = 1.0
         return c
 
+    def sweep_coords(self, X) -> np.ndarray:
+        """``(pop, M)`` position of every element along the sweep of each offer (its
+        orientation ``phi`` only; the unit of the cuts). Public geometry, e.g. to order the
+        pieces by where each robot's claims lie."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        return self._element_coords(X, 1)[0]
+
     @abstractmethod
     def _element_coords(self, X: np.ndarray, R: int) -> tuple[np.ndarray, np.ndarray]:
         """``coords (pop, M)`` of the elements along the sweep and the ``(pop, R - 1)`` inner
