@@ -23,6 +23,12 @@ Choices where the seed and issue are silent:
   ``has_footprint = False`` marks a robot without a footprint sensor (a picking arm): parts
   with area to sweep are unacceptable to it. Terrain is a skill name ``"terrain:<kind>"``.
   Build robots from :class:`agents.capabilities.Capabilities` rather than by hand.
+- Coverage lanes (issue 12): ``turn_rate`` (rad/s, top yaw rate) and ``lane_overlap`` (the
+  fraction of the swath a lane keeps: lanes at most ``lane_overlap · sensor_width`` m apart,
+  in (0, 1]) say how the robot's executor drives boustrophedon lanes, so that a part that
+  states its extent across the lanes (``PartStats.lane_extent_m``) is priced with its lane
+  count, the links between lanes and the turns (:mod:`agents.utility`). The defaults (``inf``:
+  turns cost nothing; 1.0) give the plain swath model.
 """
 
 from __future__ import annotations
@@ -57,7 +63,9 @@ class Robot:
     battery: usable energy, J; power: mean draw, W; payload: heaviest load it can carry, kg;
     skills: names of skills it has; cost_per_s: operating cost, value units per s (default 0);
     figures: measured figures of its skills (see module docstring); has_footprint: whether it
-    carries a footprint sensor (parts that sweep an area need one).
+    carries a footprint sensor (parts that sweep an area need one); turn_rate: top yaw rate,
+    rad/s (default inf: turning costs no time); lane_overlap: lane spacing as a fraction of
+    sensor_width, in (0, 1] (default 1.0: lanes a full swath apart).
     """
 
     name: str
@@ -71,6 +79,8 @@ class Robot:
     cost_per_s: float = 0.0
     figures: tuple[SkillFigure, ...] = ()
     has_footprint: bool = True
+    turn_rate: float = math.inf
+    lane_overlap: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -105,6 +115,16 @@ class Robot:
         if not isinstance(self.has_footprint, (bool, np.bool_)):
             raise TypeError(f"robot {self.name!r}: has_footprint must be true or false, got {self.has_footprint!r}")
         object.__setattr__(self, "has_footprint", bool(self.has_footprint))
+        object.__setattr__(self, "turn_rate", _positive(f"{self.name!r} turn_rate (rad/s)", self.turn_rate,
+                                                        allow_inf=True))
+        try:
+            ov = float(self.lane_overlap)
+        except (TypeError, ValueError):
+            raise TypeError(f"robot {self.name!r} lane_overlap must be a number, got {self.lane_overlap!r}") from None
+        if not (0.0 < ov <= 1.0):      # also rejects nan
+            raise ValueError(f"robot {self.name!r} lane_overlap must be a fraction of the swath in (0, 1], "
+                             f"got {self.lane_overlap!r}")
+        object.__setattr__(self, "lane_overlap", ov)
 
     def figure(self, skill: str) -> SkillFigure | None:
         """The measured figure of ``skill`` (None when unmeasured or not carried)."""

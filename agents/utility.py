@@ -10,6 +10,27 @@ into time, energy and utility with its private capabilities (``agents.robot.Robo
 
 (the issue's coverage time = travel time + area / (speed * sensor width)).
 
+**Coverage lanes (issue 12).** When the part states its extent across its lanes
+(``PartStats.lane_extent_m`` = ``E`` m, public geometry: lanes run along the part's longer
+side), the sweep is priced the way the mission executor
+(:func:`envs.task_world.executors.boustrophedon`) drives it, with the robot's private swath
+``w = sensor_width`` (m), lane overlap ``o = lane_overlap`` (lanes at most ``o·w`` apart) and
+top yaw rate ``ω = turn_rate`` (rad/s). The executor puts the first and last lanes half a swath
+inside the part and spaces the rest evenly, so for a non-empty part
+
+    n_lanes = 1 if E <= w else ceil((E − w) / (o·w)) + 1                              [lanes]
+    sweep   = n_lanes · (sweep_m2 / E) / speed                                        [s]
+    links   = max(E − w, 0) / speed          (n_lanes − 1 links of (E − w)/(n_lanes − 1) m)
+    turns   = (n_lanes − 1) · π / ω          (two 90° turns per lane change)         [s]
+
+replacing ``sweep_m2 / (speed · sensor_width)``. ``sweep_m2 / E`` is the mean lane length
+(exact for a rectangle; for a ragged part the mean chord along the lanes). The lanes are
+driven whole even where their swaths overlap, so the lane time is never below the plain
+``sweep_m2 / (speed · w)``; for an extent of many swaths it tends to ``sweep_m2 / (speed · w ·
+o)``, the ceiling adding up to one lane. Not priced: the slow-down near every waypoint, transfers
+around obstacles inside the part, and the executor's mop-up of cells missed at lane ends.
+Without ``lane_extent_m`` (or with ``E = 0``) the plain swath formula above applies.
+
 **Time-discounted value (issue 12).** With a public mission *horizon* ``H`` (s, part of the
 task's public data), a unit of work is worth ``value · max(0, 1 − t/H)`` where ``t`` is when
 this robot finishes it — a linear decline over the mission horizon, the time-discounted
@@ -59,7 +80,8 @@ import numpy as np
 
 from agents.robot import Robot
 
-__all__ = ["PartStats", "Evaluation", "evaluate_part", "skill_time", "discount_factor"]
+__all__ = ["PartStats", "Evaluation", "evaluate_part", "skill_time", "discount_factor", "lane_count",
+           "sweep_time"]
 
 
 @dataclass
@@ -70,7 +92,9 @@ class PartStats:
     from the robot to the part; path_m: distance walked inside the part (round trips, tours,
     arcs); sweep_m2: area to sweep with the sensor; max_mass: heaviest object in the part, kg;
     feasible: task-level rule satisfied; requires: skill name -> bool array (part needs it);
-    skill_uses: skill name -> successful uses the part needs (count array; > 0 also requires it).
+    skill_uses: skill name -> successful uses the part needs (count array; > 0 also requires it);
+    lane_extent_m: the part's extent (m) across its coverage lanes (lanes along its longer
+    side), or None to price sweeping by the swath alone (module docstring).
     """
 
     dim: np.ndarray
@@ -82,6 +106,7 @@ class PartStats:
     feasible: np.ndarray | None = None
     requires: dict[str, np.ndarray] = field(default_factory=dict)
     skill_uses: dict[str, np.ndarray] = field(default_factory=dict)
+    lane_extent_m: np.ndarray | None = None
 
 
 def skill_time(robot: Robot, skill_uses: dict[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -127,6 +152,33 @@ def discount_factor(t_start, t_end, horizon_s: float | None) -> np.ndarray:
     return np.where(span <= 0, point, np.where(y <= 1.0, before, np.where(x >= 1.0, 0.0, straddle)))
 
 
+def lane_count(extent_m, width_m: float, overlap: float) -> np.ndarray:
+    """Number of boustrophedon lanes (elementwise) that a swath of ``width_m`` m with lanes at
+    most ``overlap · width_m`` m apart lays across ``extent_m`` m: 1 when the extent fits in one
+    swath, else ``ceil((extent − width) / (overlap · width)) + 1`` (the executor's count)."""
+    e = np.asarray(extent_m, dtype=float)
+    more = np.ceil((e - width_m) / (overlap * width_m) - 1e-9) + 1.0
+    return np.where(e > width_m, more, 1.0)
+
+
+def sweep_time(robot: Robot, sweep_m2, lane_extent_m=None) -> np.ndarray:
+    """Seconds ``robot`` takes to sweep ``sweep_m2`` m² (elementwise): by the swath alone without
+    ``lane_extent_m``, else lanes + links + turns over that extent (module docstring)."""
+    a = np.asarray(sweep_m2, dtype=float)
+    plain = a / robot.coverage_rate
+    if lane_extent_m is None:
+        return plain
+    e = np.broadcast_to(np.asarray(lane_extent_m, dtype=float), a.shape)
+    w = robot.sensor_width
+    n = lane_count(e, w, robot.lane_overlap)
+    has = e > 0
+    es = np.where(has, e, 1.0)
+    lanes = n * (a / es) / robot.speed
+    links = np.maximum(e - w, 0.0) / robot.speed
+    turns = (n - 1.0) * np.pi / robot.turn_rate
+    return np.where(has & (a > 0), lanes + links + turns, plain)
+
+
 def evaluate_part(robot: Robot, stats: PartStats, deadline_s: float | None = None,
                   horizon_s: float | None = None) -> Evaluation:
     """Time, energy, utility and hard-limit check of ``robot`` doing each candidate part;
@@ -134,7 +186,7 @@ def evaluate_part(robot: Robot, stats: PartStats, deadline_s: float | None = Non
     dim = np.asarray(stats.dim, dtype=float)
     empty = dim <= 0
     travel_t = np.asarray(stats.travel_m, dtype=float) / robot.speed
-    t = travel_t + np.asarray(stats.path_m) / robot.speed + np.asarray(stats.sweep_m2) / robot.coverage_rate
+    t = travel_t + np.asarray(stats.path_m) / robot.speed + sweep_time(robot, stats.sweep_m2, stats.lane_extent_m)
     st, can = skill_time(robot, stats.skill_uses, len(dim))
     t = np.where(empty, 0.0, t + st)
     e = robot.power * t
