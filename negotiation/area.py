@@ -30,7 +30,10 @@ Choices (the slides show areas split by vertices, Fig. 1a; the issue allows cut 
   around a map's obstacles; a non-finite or shorter-than-straight answer falls back to the
   straight line), cached per position. Lane turns depend on the robot's private sensor width, so they are not in
   ``path_m``; :meth:`AreaTask.lane_extent` gives the public part of that price (the strip's
-  extent across its lanes).
+  extent across its lanes, m). With ``lanes=True`` (the mission, whose executor drives
+  boustrophedon lanes) :meth:`AreaTask.part_stats` states it as ``PartStats.lane_extent_m``, and
+  each robot prices its lane count, lane links and turns privately
+  (:func:`agents.utility.evaluate_part`); the default ``False`` keeps the plain swath price.
 """
 
 from __future__ import annotations
@@ -136,8 +139,12 @@ class AreaTask(SweepTask):
     _chunk = 2_000_000
 
     def __init__(self, polygon, *, holes=None, value_per_m2: float = 1.0, deadline_s: float | None = None,
-                 horizon_s: float | None = None, n_samples: int = 1600, travel_metric=None) -> None:
+                 horizon_s: float | None = None, n_samples: int = 1600, travel_metric=None,
+                 lanes: bool = False) -> None:
         super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
+        if not isinstance(lanes, (bool, np.bool_)):
+            raise ValueError(f"area lanes must be true or false, got {lanes!r}")
+        self.lanes = bool(lanes)
         if isinstance(polygon, (list, tuple)) and polygon and isinstance(polygon[0], dict):
             polygon = _from_json_components(polygon)
         region = _region(polygon, holes)
@@ -198,13 +205,24 @@ class AreaTask(SweepTask):
                                for k in range(0, len(s), step)])
 
     def cut_offsets(self, X, R: int) -> np.ndarray:
-        """``(pop, R - 1)`` offsets s (m along u) of the inner cuts, exactly.
+        """``(pop, R - 1)`` offsets s (m along u) of the inner cuts, exactly (read-only array).
 
         Between consecutive projections of the vertices of all rings the area below a cut is
         quadratic in s (the chord length is linear there), so it is sampled at every vertex
         level and midpoint, and each target area is found by solving that interval's quadratic.
+        The same population asked twice in a row (travel, then lane extent) is solved once.
         """
-        X = np.atleast_2d(X)
+        X = np.ascontiguousarray(np.atleast_2d(X), dtype=float)
+        key = (R, X.shape, X.tobytes())
+        cache = getattr(self, "_cut_cache", None)
+        if cache is not None and cache[0] == key:
+            return cache[1]
+        cuts = self._cut_offsets(X, R)
+        cuts.setflags(write=False)
+        self._cut_cache = (key, cuts)
+        return cuts
+
+    def _cut_offsets(self, X: np.ndarray, R: int) -> np.ndarray:
         u = self._unit(X)
         c = self.cumulative(X, R)[:, 1:-1]                   # (pop, R-1) target fractions
         pop, k = c.shape
@@ -243,7 +261,9 @@ class AreaTask(SweepTask):
         d = self.dims(X, R)[:, i]
         zero = np.zeros(len(X))
         travel = self._travel(X, R, i, position, self.points, self.element_distances(position))
-        return PartStats(dim=d, reward=self.value_per_m2 * d, travel_m=travel, path_m=zero, sweep_m2=d)
+        extent = self.lane_extent(X, R, i) if self.lanes else None
+        return PartStats(dim=d, reward=self.value_per_m2 * d, travel_m=travel, path_m=zero, sweep_m2=d,
+                         lane_extent_m=extent)
 
     def element_distances(self, position) -> np.ndarray:
         """``(M,)`` travel distance (m) from ``position`` to every element (see module docstring)."""
@@ -318,12 +338,13 @@ class AreaTask(SweepTask):
     def to_json(self) -> dict:
         """Public data: ``polygon`` (exterior ring) and ``holes`` for one polygon; for several
         components ``polygon`` is a list of ``{"polygon": ring, "holes": [...]}`` (also accepted
-        by the constructor)."""
+        by the constructor); ``lanes: true`` when the parts state their lane extent."""
         comps = [{"polygon": np.asarray(p.exterior.coords)[:-1].tolist(),
                   "holes": [np.asarray(r.coords)[:-1].tolist() for r in p.interiors]}
                  for p in _components(self.polygon)]
         geo = comps[0] if isinstance(self.polygon, Polygon) else {"polygon": comps, "holes": []}
-        return {**super().to_json(), **geo, "value_per_m2": self.value_per_m2}
+        return {**super().to_json(), **geo, "value_per_m2": self.value_per_m2,
+                **({"lanes": True} if self.lanes else {})}
 
     def distance_to(self, position) -> float:
         """Distance (m) from a point to the region (0 inside; a point in a hole is outside); with

@@ -59,7 +59,7 @@ from shapely.ops import unary_union
 from agents import Robot
 from agents.utility import PartStats, evaluate_part
 from envs.task_world.cbba import DEFAULT_LAMBDA, DEFAULT_TAU_S, cbba, check_discount
-from envs.task_world.executors import GridPlanner
+from envs.task_world.executors import LANE_OVERLAP, GridPlanner
 from envs.task_world.mission_objects import polygons_of
 from negotiation import AreaTask, ForagingTask, centralized_plan, negotiate
 
@@ -99,10 +99,13 @@ def _holes(geom) -> list:
 
 
 def to_agent_robot(spec, position, battery: float) -> Robot:
-    """The negotiation layer's private record of a simulated robot (power = cruise draw)."""
+    """The negotiation layer's private record of a simulated robot (power = cruise draw; its
+    top yaw rate and the executor's lane overlap :data:`~envs.task_world.executors.LANE_OVERLAP`,
+    so parts are priced with the lanes the executor drives)."""
     return Robot(name=spec.name, position=tuple(map(float, position)), speed=spec.speed,
                  sensor_width=spec.sensor_width, battery=max(float(battery), 1e-9),
-                 power=spec.cruise_power(), payload=spec.payload, skills=spec.skills)
+                 power=spec.cruise_power(), payload=spec.payload, skills=spec.skills,
+                 turn_rate=spec.turn_rate, lane_overlap=LANE_OVERLAP)
 
 
 class TransportTask(ForagingTask):
@@ -177,11 +180,14 @@ def _area_task(region, value_per_m2, world_spec=None, horizon_s=None) -> AreaTas
     """The negotiated area: ``region`` as it is (holes = obstacles, several components allowed).
 
     With the map, travel to a part is priced with shortest-path distances around the obstacles
-    (:func:`_public_travel`; the map is public, each robot's body radius is not)."""
+    (:func:`_public_travel`; the map is public, each robot's body radius is not). ``lanes=True``:
+    each part states its extent across its lanes, so every robot prices the boustrophedon lanes,
+    links and turns the executor will drive (:func:`agents.utility.evaluate_part`)."""
     polys = [shapely.geometry.polygon.orient(p, 1.0) for p in polygons_of(region) if p.area > 0]
     geom = polys[0] if len(polys) == 1 else MultiPolygon(polys)
     metric = _public_travel(world_spec) if world_spec is not None and len(world_spec.obstacles) else None
-    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric, horizon_s=horizon_s)
+    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric, horizon_s=horizon_s,
+                    lanes=True)
 
 
 def _public_travel(world_spec):

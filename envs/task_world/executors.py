@@ -5,7 +5,8 @@
   (``scipy.sparse.csgraph``), smoothed by line of sight. ``distances(p)`` is the geodesic
   distance field from a point: what a robot uses to refuse unreachable sub-tasks.
 - :func:`boustrophedon` — lawn-mower lanes inside a (part) polygon minus the grown obstacles,
-  spaced by the footprint (sensor width × ``overlap``), oriented along the longer side of the
+  spaced by the footprint (sensor width × ``overlap``, default :data:`LANE_OVERLAP`: the one value
+  the negotiation layer prices lanes with, ``agents.robot.Robot.lane_overlap``), oriented along the longer side of the
   part's minimum rotated rectangle (fewer turns); the lane pieces are ordered greedily from the
   start (nearest end next), so a lane cut by an obstacle is finished piece by piece.
 - :func:`tsp_order` — visiting order of points: nearest neighbour from the start, improved by
@@ -26,7 +27,11 @@ from shapely.geometry import LineString
 
 from envs.task_world.mission_objects import MapSpec
 
-__all__ = ["GridPlanner", "boustrophedon", "lanes_length", "tsp_order", "path_length", "steer", "covers_all"]
+__all__ = ["GridPlanner", "boustrophedon", "lanes_length", "tsp_order", "path_length", "steer", "covers_all",
+           "LANE_OVERLAP"]
+
+#: lanes lie at most ``LANE_OVERLAP`` × the swath apart (neighbouring swaths overlap by the rest)
+LANE_OVERLAP = 0.9
 
 
 class GridPlanner:
@@ -155,7 +160,7 @@ class GridPlanner:
         return np.asarray(out)
 
 
-def boustrophedon(region, width: float, free_space=None, start=None, overlap: float = 0.9,
+def boustrophedon(region, width: float, free_space=None, start=None, overlap: float = LANE_OVERLAP,
                   angle: float | None = None, lanes_in=None) -> list[np.ndarray]:
     """Coverage lanes for a footprint of ``width`` m over ``region`` (shapely, m).
 

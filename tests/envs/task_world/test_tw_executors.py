@@ -150,3 +150,27 @@ def test_lead_finds_another_helper_when_its_helper_dies():
             break
     assert killed and w.delivered[0]
     assert [e["helper"] for e in team.events if e["event"] == "help"] == ["aid", "spare"]
+
+
+def test_priced_lane_distance_is_what_the_executor_lays():
+    """agents.utility prices n_lanes · mean lane length + links; boustrophedon lays exactly that
+    on a rectangle (lanes, and the straight links between them)."""
+    from agents import PartStats, Robot, evaluate_part
+    from envs.task_world.executors import LANE_OVERLAP, lanes_length
+    for (L, E, w) in [(10.0, 4.0, 1.0), (12.0, 5.0, 1.5), (9.0, 1.2, 1.5), (20.0, 7.3, 2.5)]:
+        region = box(0, 0, L, E)
+        lanes = boustrophedon(region, w, start=(0, 0), lanes_in=region)
+        r = Robot("r", (0.0, 0.0), speed=1.0, sensor_width=w, lane_overlap=LANE_OVERLAP)
+        st = PartStats(dim=np.array([L * E]), reward=np.array([L * E]), travel_m=np.zeros(1),
+                       path_m=np.zeros(1), sweep_m2=np.array([L * E]), lane_extent_m=np.array([E]))
+        assert evaluate_part(r, st).time_s[0] == pytest.approx(lanes_length(lanes))
+
+
+def test_the_negotiation_prices_the_executors_lanes_and_turn_rate():
+    from envs.task_world.allocation import to_agent_robot
+    from envs.task_world.executors import LANE_OVERLAP
+    spec = make_robot("h", "hauler")
+    r = to_agent_robot(spec, (1.0, 2.0), spec.battery)
+    assert r.turn_rate == spec.turn_rate and r.lane_overlap == LANE_OVERLAP
+    import inspect
+    assert inspect.signature(boustrophedon).parameters["overlap"].default == LANE_OVERLAP
