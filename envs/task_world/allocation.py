@@ -7,7 +7,9 @@ Work is either an *area* (search and rescue, mapping: a polygon to sweep) or a s
 - ``negotiation`` — the alternating-offers negotiation of :mod:`negotiation`
   (:func:`negotiation.negotiate`, built-in EA negotiators, warm-started searches): an
   :class:`~negotiation.AreaTask` over the polygon (strips) or a :class:`TransportTask` over
-  the objects. Robots only exchange offers.
+  the objects. Robots only exchange offers. Each part states its extent across its coverage
+  lanes (``AreaTask(lanes=True)``), so each robot prices the lanes, links and turns the
+  executor will drive with its own swath, turn rate and the executor's lane overlap.
 - ``equal_split`` — no negotiation: the Voronoi cells of the robots' positions (shapely),
   clipped to the area; for objects, each goes to the robot whose cell holds it (nearest).
 - ``auction`` — a sequential single-item auction (min-max SSI): the area is cut into square
@@ -26,7 +28,9 @@ Work is either an *area* (search and rescue, mapping: a polygon to sweep) or a s
   (``info["converged"] = False``, ``info["reason"] = "round_limit"``).
 - ``centralized`` — the omniscient planner of :mod:`negotiation.planner`: for areas its
   optimal makespan ``T*`` gives the shares ``a_i = r_i · max(0, T* − τ_i)``, placed as strips
-  (both axis directions × every order of the robots, the best makespan kept); for objects its
+  (both axis directions × every order of the robots, the best makespan by the same lane-priced
+  :func:`agents.utility.evaluate_part` times kept; ``T*`` itself stays the closed-form swath
+  bound, ``info["t_star_s"]``); for objects its
   exact min-makespan assignment by enumeration.
 
 **Refusing unreachable sub-tasks during negotiation** (issue, "bad input"): each robot prices
