@@ -7,7 +7,9 @@ Work is either an *area* (search and rescue, mapping: a polygon to sweep) or a s
 - ``negotiation`` — the alternating-offers negotiation of :mod:`negotiation`
   (:func:`negotiation.negotiate`, built-in EA negotiators, warm-started searches): an
   :class:`~negotiation.AreaTask` over the polygon (strips) or a :class:`TransportTask` over
-  the objects. Robots only exchange offers.
+  the objects. Robots only exchange offers. Each part states its extent across its coverage
+  lanes (``AreaTask(lanes=True)``), so each robot prices the lanes, links and turns the
+  executor will drive with its own swath, turn rate and the executor's lane overlap.
 - ``equal_split`` — no negotiation: the Voronoi cells of the robots' positions (shapely),
   clipped to the area; for objects, each goes to the robot whose cell holds it (nearest).
 - ``auction`` — a sequential single-item auction (min-max SSI): the area is cut into square
@@ -26,7 +28,9 @@ Work is either an *area* (search and rescue, mapping: a polygon to sweep) or a s
   (``info["converged"] = False``, ``info["reason"] = "round_limit"``).
 - ``centralized`` — the omniscient planner of :mod:`negotiation.planner`: for areas its
   optimal makespan ``T*`` gives the shares ``a_i = r_i · max(0, T* − τ_i)``, placed as strips
-  (both axis directions × every order of the robots, the best makespan kept); for objects its
+  (both axis directions × every order of the robots, the best makespan by the same lane-priced
+  :func:`agents.utility.evaluate_part` times kept; ``T*`` itself stays the closed-form swath
+  bound, ``info["t_star_s"]``); for objects its
   exact min-makespan assignment by enumeration.
 
 **Refusing unreachable sub-tasks during negotiation** (issue, "bad input"): each robot prices
@@ -59,7 +63,7 @@ from shapely.ops import unary_union
 from agents import Robot
 from agents.utility import PartStats, evaluate_part
 from envs.task_world.cbba import DEFAULT_LAMBDA, DEFAULT_TAU_S, cbba, check_discount
-from envs.task_world.executors import GridPlanner
+from envs.task_world.executors import LANE_OVERLAP, GridPlanner
 from envs.task_world.mission_objects import polygons_of
 from negotiation import AreaTask, ForagingTask, centralized_plan, negotiate
 
@@ -99,10 +103,13 @@ def _holes(geom) -> list:
 
 
 def to_agent_robot(spec, position, battery: float) -> Robot:
-    """The negotiation layer's private record of a simulated robot (power = cruise draw)."""
+    """The negotiation layer's private record of a simulated robot (power = cruise draw; its
+    top yaw rate and the executor's lane overlap :data:`~envs.task_world.executors.LANE_OVERLAP`,
+    so parts are priced with the lanes the executor drives)."""
     return Robot(name=spec.name, position=tuple(map(float, position)), speed=spec.speed,
                  sensor_width=spec.sensor_width, battery=max(float(battery), 1e-9),
-                 power=spec.cruise_power(), payload=spec.payload, skills=spec.skills)
+                 power=spec.cruise_power(), payload=spec.payload, skills=spec.skills,
+                 turn_rate=spec.turn_rate, lane_overlap=LANE_OVERLAP)
 
 
 class TransportTask(ForagingTask):
@@ -177,11 +184,14 @@ def _area_task(region, value_per_m2, world_spec=None, horizon_s=None) -> AreaTas
     """The negotiated area: ``region`` as it is (holes = obstacles, several components allowed).
 
     With the map, travel to a part is priced with shortest-path distances around the obstacles
-    (:func:`_public_travel`; the map is public, each robot's body radius is not)."""
+    (:func:`_public_travel`; the map is public, each robot's body radius is not). ``lanes=True``:
+    each part states its extent across its lanes, so every robot prices the boustrophedon lanes,
+    links and turns the executor will drive (:func:`agents.utility.evaluate_part`)."""
     polys = [shapely.geometry.polygon.orient(p, 1.0) for p in polygons_of(region) if p.area > 0]
     geom = polys[0] if len(polys) == 1 else MultiPolygon(polys)
     metric = _public_travel(world_spec) if world_spec is not None and len(world_spec.obstacles) else None
-    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric, horizon_s=horizon_s)
+    return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric, horizon_s=horizon_s,
+                    lanes=True)
 
 
 def _public_travel(world_spec):
