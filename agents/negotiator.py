@@ -158,6 +158,7 @@ class Negotiator:
         self._t_ideal: float | None = None
         self._ck = 0                                 # clock index of the next claim
         self._pace: float | None = None
+        self._slack_step = 0.15
         self._public: dict[int, list[tuple[float, float]]] = {}  # seat -> public (clock, dim) points
         self._n_offers: dict[int, int] = {}          # seat -> offers seen from it
         self._offers: dict[int, list[np.ndarray]] = {}   # seat -> its offers, in order
@@ -666,7 +667,9 @@ class Negotiator:
 
     def _propose_discrete(self, h: float, xc: np.ndarray | None) -> np.ndarray:
         """Offer at clock ``h`` for indivisible items: the assignment of least estimated
-        makespan in which this seat keeps its claim. Its own time is exact; another seat's
+        makespan in which this seat keeps its claim and takes no more than it finishes by its
+        clock (so its own part is a claim too: public data the others can rely on). Its own
+        time is exact; another seat's
         time for a set ``S`` is estimated from its public claims: ``h_m · dim(S) / dim(S_m)``
         for the claims ``S_m ⊇ S`` (it said it finishes ``S_m`` within ``h_m``), the smallest
         such; ``2H`` for a set outside all its claims. Ties go to this seat's utility,
@@ -676,11 +679,12 @@ class Negotiator:
         H = float(self.task.horizon_s)
         mine = task.labels(xc, R)[0] == seat if xc is not None else np.zeros(len(w), bool)
         others = [j for j in range(R) if j != seat]
+        lim = self._time_limit(h) * (1 + 1e-9)
 
         def fitness(X):
             X = np.atleast_2d(X)
             lab = task.labels(X, R)
-            u, ok, _, t = self._evaluate(X)
+            u, ok, _, t = self._evaluate(X, lim)            # no more than it finishes by its clock
             f = -0.1 * u / self._u_scale + np.where(ok, 0.0, 10.0)
             f = f + 10.0 * ((lab != seat) & mine[None, :]).astype(float) @ w / total
             mk = np.where(ok, t, 0.0)
@@ -711,7 +715,7 @@ class Negotiator:
         tol = 1e-9 * self._u_scale
         if self.clocked and self.task.discrete:     # not the team's bottleneck
             t = float(self._evaluate(offer)[3][0])
-            if t > self.pace() * (1 + (1 - self.config.delta) * (1 + self._stuck)) * (1 + 1e-9):
+            if t > self.pace() * (1 + self._slack_step * (1 + self._stuck)) * (1 + 1e-9):
                 return False
         if self.clocked and u <= tol and float(self.evaluate(offer)[2][0]) > 0:
             return False                            # work that earns nothing is not a deal

@@ -7,7 +7,8 @@ Work is either an *area* (search and rescue, mapping: a polygon to sweep) or a s
 - ``negotiation`` — the alternating-offers negotiation of :mod:`negotiation`
   (:func:`negotiation.negotiate`, built-in EA negotiators, warm-started searches): an
   :class:`~negotiation.AreaTask` over the polygon (strips) or a :class:`TransportTask` over
-  the objects. Robots only exchange offers. Each part states its extent across its coverage
+  the objects, valued over the mission's remaining time as the public horizon. Robots only
+  exchange offers. With ``price_lanes`` each part also states its extent across its coverage
   lanes (``AreaTask(lanes=True)``), so each robot prices the lanes, links and turns the
   executor will drive with its own swath, turn rate and the executor's lane overlap.
 - ``equal_split`` — no negotiation: the Voronoi cells of the robots' positions (shapely),
@@ -155,7 +156,8 @@ def allocate(method: str, work, specs, positions, batteries, planners: list[Grid
              rng: np.random.Generator, free_area=None, obj_xy=None, obj_mass=None, obj_ids=None,
              object_value: float = 200.0, value_per_m2: float = 1.0, max_rounds: int = 200,
              block_m: float = 4.0, cbba_lambda: float = DEFAULT_LAMBDA,
-             cbba_tau_s: float = DEFAULT_TAU_S, horizon_s: float | None = None) -> Allocation:
+             cbba_tau_s: float = DEFAULT_TAU_S, horizon_s: float | None = None,
+             price_lanes: bool = False) -> Allocation:
     """Split ``work`` (a shapely polygon, or ``"objects"`` with obj_* arrays) among ``specs``.
 
     positions (R, 2) m and batteries (R,) J are the robots' current ones (re-allocation after a
@@ -163,7 +165,8 @@ def allocate(method: str, work, specs, positions, batteries, planners: list[Grid
     ``max_rounds``: negotiation offers / CBBA consensus rounds before giving up; ``cbba_lambda``,
     ``cbba_tau_s``: CBBA's time discount λ per τ s (see :mod:`envs.task_world.cbba`);
     ``horizon_s``: the public mission horizon over which the negotiated work loses its value
-    (the mission's remaining time; :mod:`agents.utility`)."""
+    (the mission's remaining time; :mod:`agents.utility`); ``price_lanes``: areas are priced with
+    the executor's lanes, links and turns (:func:`_area_task`)."""
     if method not in METHODS:
         raise ValueError(f"unknown allocation method {method!r}; allowed: {', '.join(METHODS)}")
     if method == "cbba":
@@ -176,22 +179,26 @@ def allocate(method: str, work, specs, positions, batteries, planners: list[Grid
         return _allocate_objects(method, specs, robots, names, positions, planners, world_spec, rng,
                                  obj_xy, obj_mass, obj_ids, object_value, max_rounds, disc, horizon_s)
     return _allocate_area(method, work, specs, robots, names, positions, rng, free_area, value_per_m2,
-                          max_rounds, block_m, disc, world_spec=world_spec, horizon_s=horizon_s)
+                          max_rounds, block_m, disc, world_spec=world_spec, horizon_s=horizon_s,
+                          lanes=price_lanes)
 
 
 # ----------------------------------------------------------------------------- areas
-def _area_task(region, value_per_m2, world_spec=None, horizon_s=None) -> AreaTask:
+def _area_task(region, value_per_m2, world_spec=None, horizon_s=None, lanes=False) -> AreaTask:
     """The negotiated area: ``region`` as it is (holes = obstacles, several components allowed).
 
     With the map, travel to a part is priced with shortest-path distances around the obstacles
     (:func:`_public_travel`; the map is public, each robot's body radius is not). ``lanes=True``:
     each part states its extent across its lanes, so every robot prices the boustrophedon lanes,
-    links and turns the executor will drive (:func:`agents.utility.evaluate_part`)."""
+    links and turns the executor will drive (:func:`agents.utility.evaluate_part`). Off by
+    default: it makes the planned makespans right to 5-9 % but the executed missions slower
+    (BENCHMARKS.md, "Missions") — the lane model orients lanes in the strip's frame, the
+    executor by the part's minimum rotated rectangle."""
     polys = [shapely.geometry.polygon.orient(p, 1.0) for p in polygons_of(region) if p.area > 0]
     geom = polys[0] if len(polys) == 1 else MultiPolygon(polys)
     metric = _public_travel(world_spec) if world_spec is not None and len(world_spec.obstacles) else None
     return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric, horizon_s=horizon_s,
-                    lanes=True)
+                    lanes=lanes)
 
 
 def _public_travel(world_spec):
@@ -228,7 +235,7 @@ def _public_travel(world_spec):
 
 
 def _allocate_area(method, region, specs, robots, names, positions, rng, free_area, value_per_m2, max_rounds,
-                   block_m, disc, world_spec=None, horizon_s=None) -> Allocation:
+                   block_m, disc, world_spec=None, horizon_s=None, lanes=False) -> Allocation:
     R = len(robots)
     if R == 1:
         return Allocation(method, {names[0]: region}, {"agreed": True})
@@ -243,7 +250,7 @@ def _allocate_area(method, region, specs, robots, names, positions, rng, free_ar
         return _auction_area(region, specs, robots, names, positions, free_area, block_m)
     if method == "cbba":
         return _cbba_area(region, robots, names, positions, free_area, block_m, value_per_m2, disc, max_rounds)
-    task = _area_task(region, value_per_m2, world_spec, horizon_s)
+    task = _area_task(region, value_per_m2, world_spec, horizon_s, lanes)
     if method == "centralized":
         plan = centralized_plan(task, robots)
         tau = np.array([task.distance_to(r.position) / r.speed for r in robots])

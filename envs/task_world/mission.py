@@ -71,6 +71,7 @@ class MissionSetup:
     block_m: float = 4.0
     cbba_lambda: float = 0.95
     cbba_tau_s: float | None = None      # None: max_time_s / 10 (see envs.task_world.cbba)
+    price_lanes: bool = False            # areas priced with the executor's lanes (allocation._area_task)
 
     def __post_init__(self) -> None:
         if self.mission not in MISSIONS:
@@ -163,7 +164,7 @@ def run_method(setup: MissionSetup, method: str, seed: int, frame_every_s: float
                   value_per_m2=setup.value_per_m2,
                   block_m=setup.block_m, cbba_lambda=setup.cbba_lambda,
                   cbba_tau_s=setup.cbba_tau_s if setup.cbba_tau_s is not None else default_tau_s(setup.max_time_s),
-                  horizon_s=max(setup.max_time_s - world.time, setup.dt))
+                  horizon_s=max(setup.max_time_s - world.time, setup.dt), price_lanes=setup.price_lanes)
         if not areal:
             kw.update(obj_xy=world.obj_pos[obj_ids], obj_mass=world.obj_mass[obj_ids], obj_ids=obj_ids)
         alloc = allocate(method, work, specs, world.pos[idx], world.battery[idx], [planners[i] for i in idx],

@@ -175,6 +175,8 @@ class MissionConfig(ExperimentConfig):
     cbba_lambda: float = Field(0.95, gt=0, le=1, description="cbba: reward discount λ per τ (score Σ c_j λ^(t_j/τ))")
     cbba_tau_s: float | None = Field(None, gt=0, allow_inf_nan=False,
                                      description="cbba: discount time scale τ, s (default max_time_s / 10)")
+    price_lanes: bool = Field(False, description="negotiation/centralized: price area parts with the executor's "
+                                                 "lanes, links and turns (plans closer to execution, executed missions slower)")
 
     @field_validator("robots")
     @classmethod
@@ -239,7 +241,8 @@ def build_setup(cfg: MissionConfig, seed: int):
     return MissionSetup(mission=cfg.mission, spec=spec, robots=robots, coverage_goal=cfg.coverage_goal,
                         max_time_s=cfg.max_time_s, dt=cfg.dt, failure=failure, record_every_s=cfg.record_every_s,
                         max_rounds=cfg.max_rounds, object_value=cfg.object_value, block_m=cfg.auction_block_m,
-                        value_per_m2=cfg.value_per_m2, cbba_lambda=cfg.cbba_lambda, cbba_tau_s=cfg.cbba_tau_s)
+                        value_per_m2=cfg.value_per_m2, cbba_lambda=cfg.cbba_lambda, cbba_tau_s=cfg.cbba_tau_s,
+                        price_lanes=cfg.price_lanes)
 
 
 def run(cfg: MissionConfig, seed: int, log) -> dict:
