@@ -679,7 +679,7 @@ class Negotiator:
         H = float(self.task.horizon_s)
         mine = task.labels(xc, R)[0] == seat if xc is not None else np.zeros(len(w), bool)
         others = [j for j in range(R) if j != seat]
-        lim = self._time_limit(h) * (1 + 1e-9)
+        lim = self._time_limit(max(h, min(self.pace(), self.clock(0)))) * (1 + 1e-9)
 
         def fitness(X):
             X = np.atleast_2d(X)

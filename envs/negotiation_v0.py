@@ -9,8 +9,8 @@ bilateral for two robots, multilateral rounds for more) and the built-in EA
 **Scenario.** ``task`` (any :class:`negotiation.Task`) and ``robots`` (a list of
 :class:`agents.Robot`, seat ``i`` = ``robots[i]``, seat 0 starts) are constructor arguments. The
 default is the bundled 2-robot area scenario (``experiments/configs/negotiate_area_2.toml``): a
-60 m x 40 m rectangle, deadline 500 s, a fast flying ``scout`` at (0, 0) and a slow ``crawler``
-at (60, 40).
+60 m x 40 m rectangle valued over a public 1800 s horizon (no deadline), a fast flying
+``scout`` at (0, 0) and a slow ``crawler`` at (60, 40).
 
 **Agents** are named ``robot_<seat>`` (PettingZoo's ``<descriptor>_<number>`` style); the
 robot's own name, used on the protocol's wire, is ``infos[agent]["robot"]``. Seats listed in
@@ -78,7 +78,7 @@ otherwise, ``done`` at the end), ``proposer``, ``reason`` (the protocol's end re
 
 **Reward** (documented choice): 0 on every step except the one on which the agreement is
 reached, when each agent gets ``discount ** (t - 1) * u_i`` — the utility (value units,
-reward minus cost of time, :func:`agents.evaluate_part`) of its part of the agreed split,
+its time-discounted value, :func:`agents.evaluate_part`) of its part of the agreed split,
 discounted by the round ``t`` of the accepted offer (Rubinstein's discounting; ``discount = 1``
 turns it off). No agreement gives 0.
 
@@ -117,7 +117,7 @@ OFFER_MODES = ("canonical", "raw")
 
 def default_scenario() -> tuple[Task, list[Robot]]:
     """The bundled 2-robot area scenario (``negotiate_area_2``): task and robots."""
-    task = AreaTask([[0, 0], [60, 0], [60, 40], [0, 40]], deadline_s=500.0)
+    task = AreaTask([[0, 0], [60, 0], [60, 40], [0, 40]], horizon_s=1800.0)
     robots = [Robot("scout", (0.0, 0.0), 2.0, 2.0, skills=frozenset({"fly"})),
               Robot("crawler", (60.0, 40.0), 1.0, 2.0, payload=5.0)]
     return task, robots
