@@ -283,9 +283,18 @@ class Negotiator:
                     extra = np.vstack([extra, own[None]])
                 c = task.sweep_coords(extra)
                 rows = []
+                periodic = bool(getattr(task, "periodic_sweep", False))
+
+                def where(cx, m):                   # weighted (circular, on a closed curve) mean
+                    if not m.any():
+                        return float(np.median(cx))
+                    if not periodic:
+                        return float((cx[m] * w[m]).sum() / w[m].sum())
+                    a = 2 * np.pi * cx[m]
+                    return float(np.mod(np.arctan2((w[m] * np.sin(a)).sum(), (w[m] * np.cos(a)).sum()) / (2 * np.pi), 1.0))
+
                 for x, cx in zip(extra, c):
-                    at = np.array([float((cx[masks[j]] * w[masks[j]]).sum() / w[masks[j]].sum())
-                                   if j in masks and masks[j].any() else float(np.median(cx)) for j in range(R)])
+                    at = np.array([where(cx, masks[j]) if j in masks else float(np.median(cx)) for j in range(R)])
                     y = x.copy()
                     y[1 + R:1 + 2 * R] = (np.argsort(np.argsort(at, kind="stable"), kind="stable") + 0.5) / R
                     rows.append(y)

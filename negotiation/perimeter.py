@@ -24,6 +24,7 @@ class PerimeterTask(SweepTask):
     type = "perimeter"
     dim_unit = "m"
     phi_range = (0.0, 1.0)
+    periodic_sweep = True          # sweep coordinates are fractions of a closed curve, mod 1
 
     def __init__(self, curve, *, value_per_m: float = 1.0, deadline_s: float | None = None,
                  horizon_s: float | None = None,

@@ -31,6 +31,8 @@ __all__ = ["SweepTask"]
 class SweepTask(Task):
     divisible = True
     phi_range: tuple[float, float] = (0.0, 1.0)
+    #: True where :meth:`sweep_coords` wrap around (a closed curve), so means are circular
+    periodic_sweep: bool = False
 
     def n_params(self, R: int) -> int:
         return 2 * _check_parties(R) + 1
