@@ -159,6 +159,8 @@ class Negotiator:
         self._ck = 0                                 # clock index of the next claim
         self._pace: float | None = None
         self._slack_step = 0.15
+        self._place_slack = 0.03
+        self._place_refused = 0
         self._public: dict[int, list[tuple[float, float]]] = {}  # seat -> public (clock, dim) points
         self._n_offers: dict[int, int] = {}          # seat -> offers seen from it
         self._offers: dict[int, list[np.ndarray]] = {}   # seat -> its offers, in order
@@ -246,10 +248,16 @@ class Negotiator:
                 return np.atleast_2d(raw)
             return task.canonical(raw, R, pin, shares) if shares is not None else task.canonical(raw, R, pin)
 
+        best_t = None                       # own part placed no worse than its own best of that size
+        if shares is not None and self.clocked and task.divisible and self._own_claims and shares[self.seat] > 0:
+            best_t = self._own_clock_for(float(shares[self.seat]))
+
         def fitness(raw):
             X = to_offer(raw)
-            u, ok, dim = self.evaluate(X, deadline_s)
+            u, ok, dim, t = self._evaluate(X, deadline_s)
             f = -u / self._u_scale + np.where(ok, 0.0, 10.0)
+            if best_t is not None:
+                f = f + cfg.mismatch_weight * np.maximum(t - best_t, 0.0) / best_t
             if target is not None and not task.divisible:
                 f = (f + 10.0 * np.abs(dim - target) / total
                      + np.where(dim > target + 1e-9 * total, 1.0, 0.0))
@@ -482,6 +490,19 @@ class Negotiator:
         hk, dk, slope = p
         return float(np.clip(dk + slope * (h - hk), 0.0, total))
 
+    def _own_clock_for(self, d: float) -> float | None:
+        """The clock at which this seat's own claim line reaches dim ``d``: how long its own
+        best part of that size takes (None without a line or beyond the horizon)."""
+        top = self.clock(0)
+        line = self._own_line(top)
+        if line is None or line < d:
+            return None
+        lo, hi = 0.0, top
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if self._own_line(mid) < d else (lo, mid)
+        return hi
+
     def _has_line(self, seat: int) -> bool:
         total = self.task.total()
         return any(d < total * (1 - 1e-9) for _, d in self._public.get(seat, []))
@@ -514,6 +535,17 @@ class Negotiator:
         if hs > 0:
             self._public.setdefault(sender, []).append((float(hs), float(d[sender])))
 
+    #: a divisible claim below this share of the task counts as none: near its line's intercept a
+    #: claim is unreliable, and a sliver costs its robot a whole trip (the issue allows a robot
+    #: without work where the optimum gives it under 5 %)
+    SLIVER = 0.02
+
+    def _share_at(self, seat: int, h: float) -> float:
+        d = self.supply(seat, h)
+        if d is None:
+            return 0.0
+        return d if (self.task.discrete or d >= self.SLIVER * self.task.total()) else 0.0
+
     def _fill_clock(self, h: float) -> float | None:
         """The common clock ``h*`` at which the claims (every seat's :meth:`supply`) exactly
         fill the task; None before every seat has offered."""
@@ -522,7 +554,7 @@ class Negotiator:
             return None
 
         def filled(hh: float) -> float:
-            return float(sum(self.supply(j, hh) for j in range(R)))
+            return float(sum(self._share_at(j, hh) for j in range(R)))
 
         lo, hi = 0.0, h
         while filled(hi) < total and hi < 1e6 * h:
@@ -562,7 +594,7 @@ class Negotiator:
         hs = self._fill_clock(h)
         if hs is None:
             return self._shares(own)
-        v = np.array([self.supply(j, hs) for j in range(self.R)], dtype=float)
+        v = np.array([self._share_at(j, hs) for j in range(self.R)], dtype=float)
         return v * self.task.total() / v.sum() if v.sum() > 0 else self._shares(own)
 
     def ideal_dim(self) -> float:
@@ -726,6 +758,15 @@ class Negotiator:
             t = float(self._evaluate(offer)[3][0])
             if t > self.pace() * (1 + self._slack_step * (1 + self._stuck)) * (1 + 1e-9):
                 return False
+        if self.clocked and self.task.divisible and self._own_claims:
+            # placed where it serves me: no slower than my own best part of that size (the
+            # clock at which my claim line reaches it), a step of slack per placement refused
+            _, _, d, t = self._evaluate(offer)
+            if d[0] > 0:
+                hb = self._own_clock_for(float(d[0]))
+                if hb is not None and t[0] > hb * (1 + self._place_slack * (1 + self._place_refused)):
+                    self._place_refused += 1
+                    return False
         if self.clocked and u <= tol and float(self.evaluate(offer)[2][0]) > 0:
             return False                            # work that earns nothing is not a deal
         return bool(u >= -tol and u >= self.desired_utility() - tol)  # never a loss-making part
