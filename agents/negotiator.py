@@ -476,11 +476,13 @@ class Negotiator:
             return None
         hk, dk = hist[-1]
         for hp, dp in reversed(hist[:-1]):
-            if abs(hp - hk) > 1e-9 * max(hp, hk) and max(dp, dk) < total * (1 - 1e-9):
+            if abs(hp - hk) <= 0.02 * max(hp, hk):
+                continue                    # points at (nearly) one clock say nothing of the slope
+            if max(dp, dk) < total * (1 - 1e-9):
                 slope = (dp - dk) / (hp - hk)
                 if slope > 0:
                     return hk, dk, slope
-                break
+            break
         return hk, dk, (dk / hk if hk > 0 else 0.0)
 
     def _line(self, hist, h: float, total: float) -> float | None:
