@@ -140,11 +140,20 @@ class AreaTask(SweepTask):
 
     def __init__(self, polygon, *, holes=None, value_per_m2: float = 1.0, deadline_s: float | None = None,
                  horizon_s: float | None = None, n_samples: int = 1600, travel_metric=None,
-                 lanes: bool = False) -> None:
+                 lanes: bool = False, sweep_angles=None) -> None:
         super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
         if not isinstance(lanes, (bool, np.bool_)):
             raise ValueError(f"area lanes must be true or false, got {lanes!r}")
         self.lanes = bool(lanes)
+        if sweep_angles is not None:
+            try:
+                ang = np.mod(np.asarray(sweep_angles, dtype=float).reshape(-1), 2 * np.pi)
+            except (TypeError, ValueError):
+                raise ValueError(f"area sweep_angles must be a list of angles (rad), got {sweep_angles!r}") from None
+            if not len(ang) or not np.all(np.isfinite(ang)):
+                raise ValueError(f"area sweep_angles must be a non-empty list of finite angles (rad), got {sweep_angles!r}")
+            sweep_angles = np.unique(ang)
+        self.sweep_angles = sweep_angles
         if isinstance(polygon, (list, tuple)) and polygon and isinstance(polygon[0], dict):
             polygon = _from_json_components(polygon)
         region = _region(polygon, holes)
@@ -251,6 +260,15 @@ class AreaTask(SweepTask):
         t = np.where(den > 0, 2.0 * q / np.where(den > 0, den, 1.0), 0.0)
         t = np.where(h > 0, np.clip(t, 0.0, h), 0.0)
         return s0 + t
+
+    def canonical(self, raw, R: int, pin=None, shares=None) -> np.ndarray:
+        """As :meth:`SweepTask.canonical`; with ``sweep_angles`` the angle snaps to the nearest
+        allowed one (public: a mission may sweep along its map's axes only)."""
+        X = super().canonical(raw, R, pin, shares)
+        if self.sweep_angles is not None:
+            d = np.abs(np.angle(np.exp(1j * (X[:, :1] - self.sweep_angles[None, :]))))
+            X[:, 0] = self.sweep_angles[np.argmin(d, axis=1)]
+        return X
 
     def _element_coords(self, X, R):
         X = np.ascontiguousarray(np.atleast_2d(X), dtype=float)

@@ -70,6 +70,10 @@ from negotiation import AreaTask, ForagingTask, centralized_plan, negotiate
 
 __all__ = ["Allocation", "TransportTask", "allocate", "METHODS", "to_agent_robot"]
 
+#: sweep angles of area strips in a mission (rad): along the map's axes, the directions its
+#: walls, obstacles and coverage grid run; the negotiation and the centralized plan use the same
+MAP_AXES = (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
+
 METHODS = ("negotiation", "equal_split", "auction", "cbba", "centralized")
 
 
@@ -198,7 +202,7 @@ def _area_task(region, value_per_m2, world_spec=None, horizon_s=None, lanes=Fals
     geom = polys[0] if len(polys) == 1 else MultiPolygon(polys)
     metric = _public_travel(world_spec) if world_spec is not None and len(world_spec.obstacles) else None
     return AreaTask(geom, value_per_m2=value_per_m2, n_samples=900, travel_metric=metric, horizon_s=horizon_s,
-                    lanes=lanes)
+                    lanes=lanes, sweep_angles=MAP_AXES)
 
 
 def _public_travel(world_spec):
@@ -257,7 +261,7 @@ def _allocate_area(method, region, specs, robots, names, positions, rng, free_ar
         rates = np.array([r.coverage_rate for r in robots])
         shares = rates * np.maximum(0.0, plan.makespan_s - tau)
         X = []
-        for theta in (0.0, np.pi / 2, np.pi, 3 * np.pi / 2):
+        for theta in MAP_AXES:
             for order in itertools.permutations(range(R)):
                 keys = np.empty(R)
                 keys[list(order)] = (np.arange(R) + 0.5) / R

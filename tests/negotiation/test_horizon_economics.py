@@ -143,3 +143,15 @@ def test_a_task_no_robot_profits_from_ends_without_agreement():
     res = negotiate(task, [Robot("a", (0, 0), speed=2.0), Robot("b", (60, 40), speed=1.0)], rng=0,
                     config=CFG, max_rounds=12)
     assert not res.agreed and res.reason == "round_limit"
+
+
+def test_sweep_angles_snap_every_offer_to_the_allowed_directions():
+    axes = (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
+    task = AreaTask(RECT, horizon_s=1800.0, sweep_angles=axes)
+    raw = np.random.default_rng(0).random((50, task.n_params(3)))
+    raw[:, 0] *= 2 * np.pi
+    X = task.canonical(raw, 3)
+    assert set(np.round(X[:, 0], 12)) <= set(np.round(axes, 12))
+    assert np.allclose(task.dims(X, 3).sum(axis=1), task.total())
+    with pytest.raises(ValueError, match="sweep_angles"):
+        AreaTask(RECT, sweep_angles=[])
