@@ -10,7 +10,8 @@ only), agreements, instances where a robot got nothing while the plan gives it >
 work ("starved"), median rounds and messages, and the wall time (median and worst) and CPU time
 per negotiation. There is no peer here: the yardstick is the planner's optimum.
 
-Run: ``python benchmarks/negotiation_random.py [--seeds N]`` (``--seeds`` runs the first N).
+Then every other bundled ``negotiate_*`` config (no deadline in any) over seeds 0..2, the same
+way. Run: ``python benchmarks/negotiation_random.py [--seeds N] [--bundled-seeds K]``.
 Results: ``benchmarks/results/negotiation_random.json`` (with the machine they ran on).
 """
 
@@ -44,6 +45,27 @@ def run_set(n_seeds: int | None = None) -> tuple[dict, dict[int, dict], dict[int
         per_seed[s] = kind.run(cfg, s, SeedLog(None, s, show_progress=False))
         timing[s] = {"wall_s": time.perf_counter() - w0, "cpu_s": time.process_time() - c0}
     return cfg.model_dump(mode="json", exclude_none=True), per_seed, timing
+
+
+def run_bundled(seeds: int) -> dict[str, dict]:
+    """Every bundled ``negotiate_*`` config but the random set, seeds 0..seeds-1: makespan / T*
+    (mean and worst over the seeds) and rounds."""
+    from experiments.config import find_config, parse_toml, validate
+    from experiments.runlog import SeedLog
+
+    out = {}
+    for path in sorted((Path(__file__).resolve().parents[1] / "experiments" / "configs").glob("negotiate*.toml")):
+        if path.stem == CONFIG:
+            continue
+        src = find_config(path.stem)
+        kind, cfg = validate(parse_toml(src.text, src.name), src.name)
+        figs = [kind.run(cfg, s, SeedLog(None, s, show_progress=False)) for s in range(seeds)]
+        ratios = [f["makespan_ratio"] for f in figs if f["agreed"]]
+        out[path.stem] = {"agreed": len(ratios), "seeds": seeds,
+                          "makespan_ratio_mean": float(np.mean(ratios)) if ratios else None,
+                          "makespan_ratio_worst": float(np.max(ratios)) if ratios else None,
+                          "rounds_mean": float(np.mean([f["rounds"] for f in figs]))}
+    return out
 
 
 def _stats(values: list[float]) -> dict:
@@ -85,6 +107,7 @@ def _fmt(v) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="run only the first N seeds of the set")
+    ap.add_argument("--bundled-seeds", type=int, default=3, help="seeds of each bundled negotiate config")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     cfg, per_seed, timing = run_set(args.seeds)
@@ -97,9 +120,14 @@ def main(argv=None) -> int:
         print(f"  {t:14s} {r['instances']:3d} {r['agreed']:6d} {r['starved']:7d}  {_fmt(m['median'])} "
               f"{_fmt(m['p90'])} {_fmt(m['worst'])}  {r['rounds_median']:6.0f} {r['messages_median']:6.0f}  "
               f"{r['wall_negotiation_s']['median']:11.3f} / {r['wall_negotiation_s']['worst']:.3f}")
+    bundled = run_bundled(args.bundled_seeds)
+    print(f"bundled negotiate configs, seeds 0-{args.bundled_seeds - 1}: makespan / T* (mean, worst), rounds (mean)")
+    for name, r in bundled.items():
+        print(f"  {name:28s} {r['makespan_ratio_mean']:6.3f} {r['makespan_ratio_worst']:6.3f}  {r['rounds_mean']:5.1f}")
     total = time.perf_counter() - t0
     print(f"total wall {total:.1f} s")
     results = {"config": CONFIG, "random": cfg.get("random"), "seeds_run": sorted(per_seed),
+               "bundled": bundled,
                "by_task_type": rows, "total_wall_s": total,
                "per_seed": {str(s): {k: per_seed[s][k] for k in
                                      ("task_type", "n_robots", "agreed", "reason", "rounds", "messages",
