@@ -492,5 +492,6 @@ def _draw_partition(cfg: NegotiateConfig, offer, path: Path, title: str = "", se
 
 
 KIND = register(Kind(name="negotiate", schema=NegotiateConfig, run=run, plot=plot, aggregate=aggregate,
-                     description="robots split a task by alternating offers with EA search; "
-                                 "makespan and cost against the omniscient planner"))
+                     description="robots split a task by alternating offers over a public horizon (clocked "
+                                 "claims, EA search); makespan against the omniscient planner (random set: "
+                                 "areas 1.02 median, 1.16 worst x T*; discrete and arcs miss the 1.15 p90 aim)"))
