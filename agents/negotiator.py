@@ -46,17 +46,24 @@ has one) the negotiator follows a *clock* instead, Rubinstein's δ read as the c
   offers put points on its claim line (:meth:`supply`, :meth:`_record_public`). Each offer gives
   every seat, the proposer included, its claim at the common clock ``h*`` at which the claims
   exactly fill the task (:meth:`_clocked_shares`) — equal finish times, the makespan optimum
-  when the lines are right — and the EA only places the parts (own utility, others' last claims
-  kept inside their parts). Before every seat has offered, the proposer claims its part and
+  when the lines are right; a claim under 2 % of the task counts as none (a sliver costs its
+  robot a whole trip). The others read ``h*`` off another seat's part through that seat's
+  public line, so every offer adds a point to the proposer's line too. The EA only places the
+  parts: own utility, own part no slower than the proposer's own best part of that size, the
+  others' last claims kept inside their parts; it starts from the others' placements,
+  re-ordered by where their claims lie. A capped claim (the whole task) is only a lower bound
+  and stays off the lines. Before every seat has a line, the proposer claims its part and
   shares the rest in proportion to the others' first claims.
-- *indivisible items*: the proposer keeps its claim and assigns the rest by least estimated
-  makespan, another seat's time for a set bounded by the clocks of its public claims that
+- *indivisible items*: the proposer keeps its claim, takes no more than it finishes by its
+  clock (or the team's pace, once its clock is below it) and assigns the rest by least
+  estimated makespan, another seat's time for a set estimated from its public claims that
   contain it (:meth:`_propose_discrete`); a responder also rejects a part that would take it
-  longer than the team's *pace* (the clock at which the claim lines fill the task,
-  :meth:`pace`), with a δ step of slack per own offer made below the pace.
+  longer than the team's *pace* (the clock at which the claims fill the task, :meth:`pace`),
+  with 15 % of slack per own offer made below the pace.
 - ``respond``: accept when the part is acceptable and worth at least the claim at its next
-  clock (Rubinstein's rule, as above), never a non-empty part that earns nothing. A task that
-  no robot profits from therefore ends at the round limit.
+  clock (Rubinstein's rule, as above), never a non-empty part that earns nothing, and (areas,
+  arcs) not a part placed much slower than its own best part of that size (3 % of slack per
+  such refusal). A task that no robot profits from therefore ends at the round limit.
 
 No seat reads another's capabilities: everything it knows of the others is their offers.
 
@@ -93,7 +100,8 @@ __all__ = ["Negotiator", "NegotiatorConfig"]
 
 @dataclass(frozen=True)
 class NegotiatorConfig:
-    """delta: demand shrink factor per own offer, in (0, 1); ea: settings of each search;
+    """delta: demand (with a horizon: clock) shrink factor per own offer, in (0, 1); ea: settings
+    of each offer search;
     claim_ea: settings of each claim search under a horizon (warm-started, so smaller);
     mismatch_weight: weight of the others' claim mismatch; enumerate_limit: largest number of
     discrete offers searched exhaustively; memory: warm-start points kept per search purpose."""
@@ -158,8 +166,6 @@ class Negotiator:
         self._t_ideal: float | None = None
         self._ck = 0                                 # clock index of the next claim
         self._pace: float | None = None
-        self._slack_step = 0.15
-        self._place_slack = 0.03
         self._place_refused = 0
         self._public: dict[int, list[tuple[float, float]]] = {}  # seat -> public (clock, dim) points
         self._n_offers: dict[int, int] = {}          # seat -> offers seen from it
@@ -541,6 +547,10 @@ class Negotiator:
     #: claim is unreliable, and a sliver costs its robot a whole trip (the issue allows a robot
     #: without work where the optimum gives it under 5 %)
     SLIVER = 0.02
+    #: slack of the bottleneck test (indivisible items), per own offer made below the pace
+    PACE_SLACK = 0.15
+    #: slack of the placement test (areas, arcs), per placement refused
+    PLACE_SLACK = 0.03
 
     def _share_at(self, seat: int, h: float) -> float:
         d = self.supply(seat, h)
@@ -758,7 +768,7 @@ class Negotiator:
         tol = 1e-9 * self._u_scale
         if self.clocked and self.task.discrete:     # not the team's bottleneck
             t = float(self._evaluate(offer)[3][0])
-            if t > self.pace() * (1 + self._slack_step * (1 + self._stuck)) * (1 + 1e-9):
+            if t > self.pace() * (1 + self.PACE_SLACK * (1 + self._stuck)) * (1 + 1e-9):
                 return False
         if self.clocked and self.task.divisible and self._own_claims:
             # placed where it serves me: no slower than my own best part of that size (the
@@ -766,7 +776,7 @@ class Negotiator:
             _, _, d, t = self._evaluate(offer)
             if d[0] > 0:
                 hb = self._own_clock_for(float(d[0]))
-                if hb is not None and t[0] > hb * (1 + self._place_slack * (1 + self._place_refused)):
+                if hb is not None and t[0] > hb * (1 + self.PLACE_SLACK * (1 + self._place_refused)):
                     self._place_refused += 1
                     return False
         if self.clocked and u <= tol and float(self.evaluate(offer)[2][0]) > 0:
