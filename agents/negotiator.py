@@ -229,7 +229,7 @@ class Negotiator:
         return sh
 
     def _search(self, purpose: str, target: float | None, use_claims: bool, *, shares=None,
-                deadline_s: float | None = None, outside_weight: float = 2.0) -> tuple[np.ndarray, float]:
+                deadline_s: float | None = None) -> tuple[np.ndarray, float]:
         """Best offer for ``purpose`` (EA or complete search): own utility (under the extra
         ``deadline_s``), the pinned ``target`` dim or the given ``shares``, and the mismatch
         with the others' claims (module docstring); returns (offer, fitness)."""
@@ -281,9 +281,7 @@ class Negotiator:
                     else:                    # last claim not given + items outside its first claim
                         fm = first_masks.get(j)
                         outside = dims[:, j] - (((lab == j) & fm[None, :]).astype(float) @ w) if fm is not None else 0.0
-                        f = f + cfg.mismatch_weight * (dj - ov + outside_weight * outside) / total
-                        if self.clocked:     # items given outside its last claim: mildly
-                            f = f + 0.5 * cfg.mismatch_weight * (dims[:, j] - ov) / total
+                        f = f + cfg.mismatch_weight * (dj - ov + 2.0 * outside) / total
             return f
 
         extra = None
