@@ -579,8 +579,9 @@ class Negotiator:
         the fill clock (:meth:`_fill_clock`, where everybody's claim lines add up to the
         task) at its last claim's clock, frozen once its own clock has gone below it (claims
         made under the pace shrink towards nothing and no longer tell it). A part that would
-        take this robot longer than the pace (with a δ step of slack per own offer made below
-        it) makes it the bottleneck, and it rejects it. The horizon before the claims are known."""
+        take this robot longer than the pace, with ``PACE_SLACK · (1 + n)`` of slack after n own
+        offers below it, makes it the bottleneck, and it rejects it. The horizon before the
+        claims are known."""
         if self._pace is not None:
             return self._pace
         if not self._own_claims:
@@ -719,8 +720,8 @@ class Negotiator:
     def _propose_discrete(self, h: float, xc: np.ndarray | None) -> np.ndarray:
         """Offer at clock ``h`` for indivisible items: the assignment of least estimated
         makespan in which this seat keeps its claim and takes no more than it finishes by its
-        clock (so its own part is a claim too: public data the others can rely on). Its own
-        time is exact; another seat's
+        clock, or by the team's pace once its clock is below it (the others record the part at
+        its clock, so they then overrate its speed by up to pace / clock). Its own time is exact; another seat's
         time for a set ``S`` is estimated from its public claims: ``h_m · dim(S) / dim(S_m)``
         for the claims ``S_m ⊇ S`` (it said it finishes ``S_m`` within ``h_m``), the smallest
         such; ``2H`` for a set outside all its claims. Ties go to this seat's utility,
@@ -759,7 +760,10 @@ class Negotiator:
 
     def respond(self, offer, sender: int) -> bool:
         """Accept ``offer`` (from seat ``sender``) when its part is acceptable and worth at least
-        the utility of this seat's next demand."""
+        the utility of this seat's next demand (times δ^n after n offers held at the floor or
+        below the pace); under a horizon also not a non-empty part that earns nothing, not an
+        indivisible part over the pace (:meth:`pace`), and not a divisible part placed much
+        slower than its own best part of that size (``PLACE_SLACK`` per such refusal)."""
         u = self.utility_of(offer)
         if not np.isfinite(u):
             return False

@@ -277,7 +277,9 @@ class AreaTask(SweepTask):
         if cache is not None and cache[0] == key:        # one population asked by several stats
             return cache[1]
         u = self._unit(X)
-        out = (u @ self.points.T, self.cut_offsets(X, R))
+        coords = u @ self.points.T
+        coords.setflags(write=False)
+        out = (coords, self.cut_offsets(X, R))
         self._coords_cache = (key, out)
         return out
 
