@@ -169,7 +169,6 @@ class Negotiator:
         self._place_refused = 0
         self._public: dict[int, list[tuple[float, float]]] = {}  # seat -> public (clock, dim) points
         self._n_offers: dict[int, int] = {}          # seat -> offers seen from it
-        self._offers: dict[int, list[np.ndarray]] = {}   # seat -> its offers, in order
         if task.discrete:
             self._candidates = task.enumerate_offers(self.R, int(self.config.enumerate_limit))
 
@@ -241,9 +240,7 @@ class Negotiator:
         first_masks = {j: task.labels(y, R)[0] == j for j, y in self.first_offers.items()} if use_claims else {}
         w = task.element_weights
         pin = None
-        if shares is not None:
-            pass
-        elif target is not None and task.divisible:
+        if shares is None and target is not None and task.divisible:   # given shares win
             if use_claims and R > 1 and total - target > 0:
                 shares = self._shares(target)
             else:
@@ -668,7 +665,6 @@ class Negotiator:
         if sender != self.seat:
             x = np.asarray(offer, dtype=float).copy()
             self.claims[int(sender)] = x
-            self._offers.setdefault(int(sender), []).append(x)
             if self.clocked and self.task.divisible:
                 self._record_public(x, int(sender))
             self.claim_dims.setdefault(int(sender), []).append(float(self.task.dims(x, self.R)[0, int(sender)]))
