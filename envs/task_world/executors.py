@@ -35,12 +35,24 @@ LANE_OVERLAP = 0.9
 
 
 class GridPlanner:
-    """Geodesic paths on the map for a robot of ``clearance`` m (its radius plus a margin)."""
+    """Geodesic paths on the map for a robot of ``clearance`` m (its radius plus a margin).
 
-    def __init__(self, spec: MapSpec, clearance: float, cell: float | None = None) -> None:
+    ``rough_factor``: how much longer a metre of rough terrain (``MapSpec.rough``) takes than a
+    metre of flat ground for this robot (its flat over its rough speed); ``inf`` keeps it off
+    rough terrain altogether. Edge weights inside rough terrain are multiplied by it, so
+    :meth:`distances` are flat-ground-equivalent metres (time × flat speed) and paths are the
+    fastest, not the shortest; straight shortcuts are taken only where they avoid rough ground.
+    """
+
+    def __init__(self, spec: MapSpec, clearance: float, cell: float | None = None, *,
+                 rough_factor: float = 1.0) -> None:
         self.spec = spec
         self.clearance = float(clearance)
         self.cell = float(cell or spec.cell)
+        rf = float(rough_factor)
+        if not (rf >= 1.0):
+            raise ValueError(f"rough_factor must be >= 1 (flat speed / rough speed) or inf, got {rough_factor!r}")
+        self.rough_factor = rf
         self.nx = int(np.ceil(spec.width / self.cell))
         self.ny = int(np.ceil(spec.height / self.cell))
         xs = (np.arange(self.nx) + 0.5) * self.cell
@@ -51,6 +63,10 @@ class GridPlanner:
         self._grown = spec.obstacle_union()
         if not self._grown.is_empty:
             self._grown = self._grown.buffer(self.clearance)
+        self._rough = spec.rough_union() if spec.rough and rf > 1.0 else None
+        self.rough_cells = spec.in_rough(self.centres) if self._rough is not None else np.zeros(len(self.centres), bool)
+        if not np.isfinite(rf) and self._rough is not None:
+            self.free &= ~self.rough_cells
         self._graph = self._build_graph()
         self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -58,6 +74,8 @@ class GridPlanner:
         nx, ny = self.nx, self.ny
         idx = np.arange(nx * ny).reshape(ny, nx)
         free = self.free.reshape(ny, nx)
+        slow = np.where(self.rough_cells, self.rough_factor if np.isfinite(self.rough_factor) else 1.0,
+                        1.0).reshape(ny, nx)
         rows, cols, w = [], [], []
         for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
             j0, j1 = 0, ny - dj
@@ -67,9 +85,10 @@ class GridPlanner:
             ok = free[j0:j1, i0:i1] & free[j0 + dj:j1 + dj, i0 + di:i1 + di]
             if dj and di:  # diagonal: both orthogonal neighbours free (no corner cutting)
                 ok &= free[j0 + dj:j1 + dj, i0:i1] & free[j0:j1, i0 + di:i1 + di]
+            f = 0.5 * (slow[j0:j1, i0:i1] + slow[j0 + dj:j1 + dj, i0 + di:i1 + di])
             rows.append(a[ok])
             cols.append(b[ok])
-            w.append(np.full(int(ok.sum()), self.cell * (np.sqrt(2.0) if dj and di else 1.0)))
+            w.append(self.cell * (np.sqrt(2.0) if dj and di else 1.0) * f[ok])
         r, c, ww = (np.concatenate(v) for v in (rows, cols, w))
         n = nx * ny
         return coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
@@ -129,9 +148,14 @@ class GridPlanner:
         for p in (a, b):
             if p[0] < c - 1e-9 or p[1] < c - 1e-9 or p[0] > W - c + 1e-9 or p[1] > H - c + 1e-9:
                 return False
+        seg = None
+        if self._rough is not None:
+            seg = LineString([a, b])
+            if self._rough.intersects(seg):
+                return False
         if self._grown.is_empty:
             return True
-        return not self._grown.intersects(LineString([a, b]))
+        return not self._grown.intersects(seg if seg is not None else LineString([a, b]))
 
     def path(self, start, goal) -> np.ndarray | None:
         """Waypoints ``(K, 2)`` from start to goal (goal last), or None when unreachable."""

@@ -10,7 +10,10 @@ Choices (the seed names the missions, not their mechanics):
   sensor, so no line-of-sight test).
 - **Objects** ``(x, y, mass)``; a robot whose payload is below the mass cannot move it alone,
   but two or more gripping robots whose payloads sum to the mass can (a team lift). An object
-  is delivered once it is carried into the drop zone (an axis-aligned box).
+  is delivered once it is carried into the drop zone (an axis-aligned box), or into its own
+  zone when ``object_zones`` gives one per object (the team mission's carries to several sites).
+- **Rough terrain**: ``rough`` polygons (rubble, scree) lie on the ground; robots may drive
+  over them at their own rough-terrain speed (:attr:`RobotSpec.rough_speed`), or not at all.
 """
 
 from __future__ import annotations
@@ -44,7 +47,9 @@ class MapSpec:
     """A bounded 2-D map. Units m (and kg for object masses).
 
     obstacles: polygons ``[[x, y], ...]``; victims ``(K, 2)``; objects ``(K, 3)`` = x, y, mass;
-    drop_zone ``(x0, y0, x1, y1)``; cell: coverage grid cell size.
+    drop_zone ``(x0, y0, x1, y1)``; cell: coverage grid cell size; rough: rough-terrain
+    polygons ``[[x, y], ...]``; object_zones ``(K, 4)``: each object's own delivery box
+    ``x0, y0, x1, y1`` (empty: every object goes to the drop zone).
     """
 
     width: float = 30.0
@@ -54,6 +59,8 @@ class MapSpec:
     objects: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     drop_zone: tuple[float, float, float, float] = (0.0, 0.0, 3.0, 3.0)
     cell: float = 0.5
+    rough: tuple = ()
+    object_zones: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
     def __post_init__(self) -> None:
         for f in ("width", "height", "cell"):
@@ -82,6 +89,22 @@ class MapSpec:
         if len(dz) != 4 or not (dz[0] < dz[2] and dz[1] < dz[3]):
             raise ValueError(f"map drop_zone must be [x0, y0, x1, y1] with x0 < x1, y0 < y1, got {self.drop_zone!r}")
         object.__setattr__(self, "drop_zone", dz)
+        rough = []
+        for k, o in enumerate(self.rough):
+            v = np.asarray(o, dtype=float)
+            if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
+                raise ValueError(f"map rough region {k} must be >= 3 finite [x, y] vertices")
+            p = Polygon(v)
+            if not p.is_valid or p.area <= 0:
+                raise ValueError(f"map rough region {k} is not a simple polygon: {shapely.is_valid_reason(p)}")
+            rough.append(v)
+        object.__setattr__(self, "rough", tuple(rough))
+        zones = _as_points(self.object_zones, "object_zones", 4)
+        if len(zones) and len(zones) != len(objs):
+            raise ValueError(f"map object_zones must give one box per object ({len(objs)}), got {len(zones)}")
+        if np.any(zones[:, 0] >= zones[:, 2]) or np.any(zones[:, 1] >= zones[:, 3]):
+            raise ValueError("map object_zones rows must be x0, y0, x1, y1 with x0 < x1 and y0 < y1")
+        object.__setattr__(self, "object_zones", zones)
 
     @property
     def bounds_polygon(self) -> Polygon:
@@ -101,6 +124,25 @@ class MapSpec:
             obs = obs.buffer(clearance)
         return inner.difference(obs)
 
+    def rough_union(self):
+        """All rough-terrain regions as one shapely geometry (empty polygon when none)."""
+        if not self.rough:
+            return Polygon()
+        return unary_union([Polygon(o) for o in self.rough])
+
+    def in_rough(self, xy) -> np.ndarray:
+        """Boolean per point: on rough terrain."""
+        xy = np.atleast_2d(np.asarray(xy, dtype=float))
+        if not self.rough:
+            return np.zeros(len(xy), bool)
+        return shapely.contains_xy(self.rough_union(), xy[:, 0], xy[:, 1])
+
+    def zone_of(self, k: int) -> tuple[float, float, float, float]:
+        """Delivery box of object ``k`` (its own zone, else the drop zone)."""
+        if len(self.object_zones):
+            return tuple(float(c) for c in self.object_zones[k])
+        return self.drop_zone
+
     def in_obstacle(self, xy, clearance: float = 0.0) -> np.ndarray:
         """Boolean per point: inside an obstacle grown by ``clearance`` or outside the map."""
         xy = np.atleast_2d(np.asarray(xy, dtype=float))
@@ -116,7 +158,9 @@ class MapSpec:
     def to_json(self) -> dict:
         return {"width": self.width, "height": self.height, "cell": self.cell,
                 "obstacles": [o.tolist() for o in self.obstacles], "victims": self.victims.tolist(),
-                "objects": self.objects.tolist(), "drop_zone": list(self.drop_zone)}
+                "objects": self.objects.tolist(), "drop_zone": list(self.drop_zone),
+                **({"rough": [o.tolist() for o in self.rough]} if self.rough else {}),
+                **({"object_zones": self.object_zones.tolist()} if len(self.object_zones) else {})}
 
 
 class CoverageGrid:

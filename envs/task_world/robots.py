@@ -20,10 +20,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-__all__ = ["RobotSpec", "ROBOT_TYPES", "make_robot", "G", "CRR"]
+__all__ = ["RobotSpec", "ROBOT_TYPES", "make_robot", "G", "CRR", "ROUGH_FACTOR"]
 
 G = 9.81
 CRR = 0.05
+#: a wheeled robot's speed on rough terrain, as a fraction of its top speed (when not given)
+ROUGH_FACTOR = 0.3
 
 
 def _pos(name: str, v, *, allow_zero: bool = False, allow_inf: bool = False) -> float:
@@ -45,7 +47,9 @@ class RobotSpec:
     speed: top forward speed (m/s); turn_rate: top yaw rate (rad/s); radius: body disc (m);
     sensor_range: reach of the range rays (m); sensor_width: swath of the footprint sensor
     (m, coverage and victim detection within sensor_width / 2 of the centre); n_rays: range
-    sensors spread over ``fov`` (rad) around the heading; comm_range: radio range (m).
+    sensors spread over ``fov`` (rad) around the heading; comm_range: radio range (m);
+    rough_speed: top speed on rough terrain (m/s; 0 = it cannot drive there, None = the
+    wheeled default :data:`ROUGH_FACTOR` × speed).
     """
 
     name: str
@@ -67,6 +71,7 @@ class RobotSpec:
     work_w: float = 5.0
     turn_w: float = 2.0
     skills: frozenset[str] = field(default_factory=frozenset)
+    rough_speed: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -85,11 +90,19 @@ class RobotSpec:
         object.__setattr__(self, "payload", _pos(f"{self.name!r} payload", self.payload, allow_zero=True, allow_inf=True))
         for f in ("idle_w", "work_w", "turn_w"):
             object.__setattr__(self, f, _pos(f"{self.name!r} {f}", getattr(self, f), allow_zero=True))
+        if self.rough_speed is not None:
+            object.__setattr__(self, "rough_speed", _pos(f"{self.name!r} rough_speed", self.rough_speed,
+                                                         allow_zero=True))
         if not isinstance(self.n_rays, int) or isinstance(self.n_rays, bool) or self.n_rays < 2:
             raise ValueError(f"robot {self.name!r}: n_rays must be an integer >= 2, got {self.n_rays!r}")
         if isinstance(self.skills, str):
             raise TypeError(f"robot {self.name!r}: skills must be a list of names, got {self.skills!r}")
         object.__setattr__(self, "skills", frozenset(str(s).lower() for s in self.skills))
+
+    @property
+    def rough_top_speed(self) -> float:
+        """Top speed on rough terrain (m/s; 0 when it cannot go there)."""
+        return ROUGH_FACTOR * self.speed if self.rough_speed is None else self.rough_speed
 
     def power(self, v: float, omega: float = 0.0, load: float = 0.0, working: bool = True) -> float:
         """Electrical power (W) at forward speed ``v`` (m/s), yaw rate ``omega``, ``load`` kg."""

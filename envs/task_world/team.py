@@ -8,7 +8,10 @@ Each robot holds a queue of *legs* built from its sub-tasks by the executors:
   reach, until none is left (cells missed at lane ends and around obstacles);
 - ``pick`` / ``carry`` — drive next to an object, grip it, and once it is lifted carry it to the
   drop zone; an object heavier than the robot's payload makes it call for help;
-- ``help`` — drive to a teammate's heavy object, grip it, and follow the lead to the drop zone.
+- ``help`` — drive to a teammate's heavy object, grip it, and follow the lead to the drop zone;
+- any kind registered in :attr:`Team.hooks` (the team mission's ``gate``, ``skill`` and
+  ``done`` legs, :mod:`envs.task_world.jobs`): the robot stands still (turning to face the leg's
+  ``target`` when it has one) and the hook is asked every step whether the leg is over.
 
 Help requests follow the radio graph: the helper is the nearest robot in the lead's
 communication component (multi-hop) whose payload completes the lift and that is not already
@@ -43,6 +46,8 @@ class Leg:
     lead: int = -1
     mask: np.ndarray | None = None  # mop: (ny, nx) cells of the part
     offset: np.ndarray | None = None
+    job: str = ""                   # the team mission's job this leg belongs to
+    data: dict = field(default_factory=dict)   # hook state (attempts, end of the current use, ...)
 
 
 @dataclass
@@ -72,6 +77,10 @@ class Team:
         self.safe = world.radius + 0.35
         self.events: list[dict] = []
         self._stand: dict[int, np.ndarray] = {}
+        #: leg kind -> hook(robot index, leg) -> True when the leg is over (the robot holds still
+        #: while it returns False)
+        self.hooks: dict = {}
+        self.holding_still = np.zeros(world.n, bool)
 
     # ------------------------------------------------------------------ building jobs
     def coverage_legs(self, i: int, region) -> list[Leg]:
@@ -90,7 +99,8 @@ class Team:
         return legs
 
     def transport_legs(self, i: int, objects) -> list[Leg]:
-        """Legs fetching ``objects`` (indices) in TSP order from the robot's position."""
+        """Legs fetching ``objects`` (indices) in TSP order from the robot's position, each to
+        its delivery zone (the drop zone unless the map gives it its own)."""
         objs = np.asarray(list(objects), np.int64)
         if not len(objs):
             return []
@@ -99,7 +109,8 @@ class Team:
         legs = []
         for k in objs[order]:
             legs.append(Leg("pick", target=w.obj_pos[k].copy(), obj=int(k)))
-            legs.append(Leg("carry", target=self.drop_point(), obj=int(k)))
+            x0, y0, x1, y1 = w.obj_zone[k]
+            legs.append(Leg("carry", target=np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0]), obj=int(k)))
         return legs
 
     def drop_point(self) -> np.ndarray:
@@ -126,7 +137,10 @@ class Team:
     # ------------------------------------------------------------------ stepping
     def _set_route(self, i: int, goal) -> None:
         st = self.state[i]
-        path = self.planners[i].path(self.world.pos[i], goal)
+        pl = self.planners[i]
+        if not np.isfinite(pl.rough_factor) and self.world.spec.rough and self.world.spec.in_rough(goal)[0]:
+            goal = pl.centres[pl.cell_of(goal)]      # it cannot go there: the nearest reachable cell
+        path = pl.path(self.world.pos[i], goal)
         st.route = path if path is not None else np.asarray(goal, float)[None]
         st.wp = 0
         st.best = np.inf
@@ -202,12 +216,20 @@ class Team:
         speed = w.max_speed.copy()
         grip = np.where(w.holding >= 0, w.holding, -1).astype(np.int64)
         idle = np.ones(n, bool)
+        still = np.zeros(n, bool)
+        face = np.zeros(n, bool)
         for i in range(n):
             if not w.alive[i]:
                 continue
             st = self.state[i]
             while st.legs:
                 leg = st.legs[0]
+                if leg.kind in self.hooks:
+                    if self.hooks[leg.kind](i, leg):
+                        if st.legs and st.legs[0] is leg:
+                            self._next_leg(i)
+                        continue
+                    break
                 if leg.kind in ("pick", "carry", "help") and w.delivered[leg.obj]:
                     if leg.kind == "help":
                         self.help_for[i] = -1
@@ -226,6 +248,14 @@ class Team:
                 continue
             leg = st.legs[0]
             idle[i] = False
+            if leg.kind in self.hooks:              # working or waiting where it stands
+                still[i] = True
+                speed[i] = 0.0
+                grip[i] = -1
+                if leg.target is not None:
+                    target[i] = leg.target
+                    face[i] = True
+                continue
             if leg.kind == "lane":
                 if st.route is None:
                     st.route = np.asarray(leg.end, float)[None]
@@ -319,6 +349,7 @@ class Team:
                     st.route = None
         v, om = steer(w.pos, w.heading, target, speed, w.turn_rate, w.ranges, self.ray_angles,
                       w.sensor_range, self.safe, slow_radius=np.full(n, 0.6))
-        v = np.where(idle | ~w.alive, 0.0, v)
-        om = np.where(idle | ~w.alive, 0.0, om)
+        v = np.where(idle | still | ~w.alive, 0.0, v)
+        om = np.where(idle | (still & ~face) | ~w.alive, 0.0, om)
+        self.holding_still = still
         return w.step(v, om, grip)

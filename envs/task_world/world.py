@@ -8,14 +8,18 @@ shape the robot touched in the last step (so a robot pressing on a wall slides a
 of sinking into pymunk's soft contact). Heading is integrated here (bodies have infinite moment,
 so collisions cannot spin them). Per step (``dt`` s, ``substeps`` pymunk steps):
 
-1. velocities from the commands (carriers of one object move at the slowest carrier's speed);
+1. velocities from the commands (carriers of one object move at the slowest carrier's speed; a
+   robot on rough terrain at most at its ``rough_speed``, and at :data:`STUCK_SPEED` when it
+   cannot drive there: enough to back out);
 2. pymunk steps; positions and distances are read back into numpy arrays;
 3. energy ``P * dt`` (see :mod:`envs.task_world.robots`) is drawn from each battery; a robot at
    zero dies: its body leaves the space and it drops what it carries;
 4. coverage cells and victims inside each footprint are marked;
 5. grip logic: a gripping robot next to a free object holds it; an object is *lifted* when its
    holders' payloads sum to at least its mass, then it follows their mean position; a holder
-   that drifts beyond reach lets go; a lifted object inside the drop zone is delivered;
+   that drifts beyond reach lets go; a lifted object inside its delivery zone (the drop zone, or
+   its own ``object_zones`` box) is delivered; objects made inactive (``obj_active``: not yet
+   released, e.g. still in a bin) cannot be gripped;
 6. range sensors are cast (:mod:`envs.task_world.sensors`).
 
 Stepping is deterministic: the same map, robots and command sequence give the same states
@@ -38,6 +42,10 @@ __all__ = ["TaskWorld", "StepResult"]
 
 ROBOT_CAT = 0b01
 WALL_CAT = 0b10
+#: speed (m/s) of a robot that stands on rough terrain it cannot drive on
+STUCK_SPEED = 0.05
+#: raster cell (m) of the rough-terrain lookup
+ROUGH_CELL = 0.1
 
 
 @dataclass
@@ -91,7 +99,30 @@ class TaskWorld:
         self.max_rays = int(self.n_rays.max())
         self.rel_angles = [ray_angles(r.n_rays, r.fov) for r in robots]
         self.reach = self.radius + OBJECT_RADIUS + 0.3
+        self.rough_speed = np.array([r.rough_top_speed for r in robots])
+        self._rough_raster()
         self.reset()
+
+    def _rough_raster(self) -> None:
+        spec = self.spec
+        self._rnx = int(np.ceil(spec.width / ROUGH_CELL))
+        self._rny = int(np.ceil(spec.height / ROUGH_CELL))
+        if not spec.rough:
+            self._rough = None
+            return
+        xs = (np.arange(self._rnx) + 0.5) * ROUGH_CELL
+        ys = (np.arange(self._rny) + 0.5) * ROUGH_CELL
+        X, Y = np.meshgrid(xs, ys, indexing="xy")
+        self._rough = spec.in_rough(np.column_stack([X.ravel(), Y.ravel()])).reshape(self._rny, self._rnx)
+
+    def on_rough(self, xy=None) -> np.ndarray:
+        """Boolean per point (default: per robot) — on rough terrain (raster of ROUGH_CELL m)."""
+        xy = self.pos if xy is None else np.atleast_2d(np.asarray(xy, float))
+        if self._rough is None:
+            return np.zeros(len(xy), bool)
+        i = np.clip((xy[:, 0] / ROUGH_CELL).astype(int), 0, self._rnx - 1)
+        j = np.clip((xy[:, 1] / ROUGH_CELL).astype(int), 0, self._rny - 1)
+        return self._rough[j, i]
 
     # ------------------------------------------------------------------ build / reset
     def _build_space(self) -> None:
@@ -143,6 +174,7 @@ class TaskWorld:
         self.battery = self.capacity.copy()
         self.alive = np.ones(n, bool)
         self.distance = np.zeros(n)
+        self.distance_rough = np.zeros(n)
         self.energy = np.zeros(n)
         self.idle_s = np.zeros(n)
         self.holding = np.full(n, -1, np.int64)
@@ -153,6 +185,8 @@ class TaskWorld:
         self.obj_pos = self.spec.objects[:, :2].copy()
         self.obj_mass = self.spec.objects[:, 2].copy()
         self.delivered = np.zeros(len(self.obj_pos), bool)
+        self.obj_active = np.ones(len(self.obj_pos), bool)
+        self.obj_zone = np.array([self.spec.zone_of(k) for k in range(len(self.obj_pos))], float).reshape(-1, 4)
         self.delivered_time = np.full(len(self.obj_pos), np.nan)
         self.ranges = np.zeros((n, self.max_rays))
         self._contacts: list[list] = [[] for _ in range(n)]
@@ -224,14 +258,18 @@ class TaskWorld:
             grip = grip.astype(bool)
             self._grip_target = None
         alive = self.alive
-        v = np.clip(v, -0.5 * self.max_speed, self.max_speed) * alive
+        top = self.max_speed
+        rough = self.on_rough()
+        if rough.any():
+            top = np.where(rough, np.maximum(np.minimum(self.rough_speed, top), STUCK_SPEED), top)
+        v = np.clip(v, -0.5 * top, top) * alive
         omega = np.clip(omega, -self.turn_rate, self.turn_rate) * alive
         # a team carrying one lifted object moves at its slowest member's speed
         held = self.holding >= 0
         if held.any():
             for k in np.unique(self.holding[held]):
                 m = self.holding == k
-                cap = self.max_speed[m].min()
+                cap = top[m].min()
                 v[m] = np.clip(v[m], -0.5 * cap, cap)
         dt = self.dt
         self.heading = self.heading + omega * dt
@@ -255,6 +293,7 @@ class TaskWorld:
         self.pos = new_pos
         self.omega = omega
         self.distance += step_d
+        self.distance_rough += step_d * rough
         self.idle_s += dt * ((step_d < 1e-3) & (np.abs(omega) < 1e-6) & alive)
         # energy
         load = np.zeros(n)
@@ -305,7 +344,7 @@ class TaskWorld:
         if self._grip_target is not None:          # holding another object than asked: let go
             wrong = (self.holding >= 0) & (self.holding != self._grip_target)
             self.holding[wrong] = -1
-        free = ~self.delivered
+        free = ~self.delivered & self.obj_active
         # holders that drifted away let go
         for i in np.flatnonzero(self.holding >= 0):
             k = self.holding[i]
@@ -327,7 +366,9 @@ class TaskWorld:
             k = int(k)
             if self.lifted(k):
                 self.obj_pos[k] = self.pos[self.holding == k].mean(axis=0)
-                if self.in_drop_zone(self.obj_pos[k])[0]:
+                x0, y0, x1, y1 = self.obj_zone[k]
+                p = self.obj_pos[k]
+                if x0 <= p[0] <= x1 and y0 <= p[1] <= y1:
                     self.delivered[k] = True
                     self.delivered_time[k] = self.time
                     self.holding[self.holding == k] = -1
