@@ -14,6 +14,10 @@ The negotiation layer reads a record through :meth:`Capabilities.to_robot`, the 
 
 - ``Robot.speed`` = locomotion speed (m/s); ``Robot.power`` = energy_per_m * speed (W), so
   the energy of a part is energy_per_m * distance while moving (the utility's power * time);
+- ``Robot.rough_speed`` = the rough-terrain speed (m/s; None, the same as ``speed``, when not
+  given); the negotiator prices a part's rough path and sweep at it (issue 13). Energy stays
+  power * time, so on rough ground it implies ``power / rough_speed`` J/m; the measured
+  ``rough_energy_per_m`` is kept in the record for reports;
 - ``Robot.sensor_width`` = footprint (m); a footprint of 0 means no footprint sensor
   (``has_footprint = False``: mapping parts are refused);
 - each terrain kind the robot can cross becomes the skill ``"terrain:<kind>"`` (a task
@@ -63,11 +67,20 @@ def _num(what: str, v: Any, *, zero: bool = False, inf: bool = False) -> float:
 
 @dataclass(frozen=True)
 class Locomotion:
-    """speed (m/s), energy_per_m (J/m while moving), terrain: kinds it can cross."""
+    """speed (m/s), energy_per_m (J/m while moving), terrain: kinds it can cross; on rough
+    ground rough_speed (m/s) and rough_energy_per_m (J/m).
+
+    A robot can cross rough ground iff ``"rough" in terrain``. Its rough figures are optional:
+    None means not measured or not given, and then a robot that can cross rough ground moves
+    there as on flat ground (:meth:`speed_on`, :meth:`energy_per_m_on`). A rough figure for a
+    robot that cannot cross rough ground is an error.
+    """
 
     speed: float
     energy_per_m: float
     terrain: frozenset[str] = frozenset({"flat"})
+    rough_speed: float | None = None
+    rough_energy_per_m: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "speed", _num("locomotion speed", self.speed))
@@ -80,6 +93,40 @@ class Locomotion:
         if not t:
             raise ValueError(f"terrain must name at least one of {', '.join(TERRAINS)}")
         object.__setattr__(self, "terrain", t)
+        for f in ("rough_speed", "rough_energy_per_m"):
+            v = getattr(self, f)
+            if v is None:
+                continue
+            if "rough" not in t:
+                raise ValueError(f"locomotion {f} = {v!r} given for a robot that cannot cross rough terrain "
+                                 f"(terrain {sorted(t)}); add 'rough' to its terrain or drop {f}")
+            object.__setattr__(self, f, _num(f"locomotion {f}", v))
+
+    @property
+    def can_cross_rough(self) -> bool:
+        return "rough" in self.terrain
+
+    def speed_on(self, kind: str) -> float | None:
+        """Speed (m/s) on terrain ``kind``; None where it cannot go (rough defaults to flat)."""
+        terrain_skill(kind)
+        if kind not in self.terrain:
+            return None
+        return self.rough_speed if kind == "rough" and self.rough_speed is not None else self.speed
+
+    def energy_per_m_on(self, kind: str) -> float | None:
+        """Energy per metre (J/m) on terrain ``kind``; None where it cannot go."""
+        terrain_skill(kind)
+        if kind not in self.terrain:
+            return None
+        if kind == "rough" and self.rough_energy_per_m is not None:
+            return self.rough_energy_per_m
+        return self.energy_per_m
+
+    def to_dict(self) -> dict:
+        """speed, energy_per_m, terrain and the rough figures in effect (None: cannot cross)."""
+        return {"speed": self.speed, "energy_per_m": self.energy_per_m, "terrain": sorted(self.terrain),
+                "rough_speed": self.speed_on("rough"), "rough_energy_per_m": self.energy_per_m_on("rough"),
+                "rough_measured": self.rough_speed is not None}
 
 
 @dataclass(frozen=True)
@@ -168,28 +215,27 @@ class Capabilities:
                      battery=self.battery_j, power=loc.energy_per_m * loc.speed,
                      payload=self.payload_kg if self.payload_kg > 0 else 1e-9,
                      skills=frozenset(skills), cost_per_s=self.cost_per_s, figures=tuple(figures),
-                     has_footprint=sen.footprint_m > 0)
+                     has_footprint=sen.footprint_m > 0, rough_speed=loc.rough_speed)
 
     def to_dict(self) -> dict:
         """JSON-able record (inf as the string "inf")."""
         def j(v: float):
             return "inf" if math.isinf(v) else v
         return {"name": self.name, "position": list(self.position),
-                "locomotion": {"speed": self.locomotion.speed, "energy_per_m": self.locomotion.energy_per_m,
-                               "terrain": sorted(self.locomotion.terrain)},
+                "locomotion": self.locomotion.to_dict(),
                 "sensing": {"range_m": self.sensing.range_m, "footprint_m": self.sensing.footprint_m},
                 "payload_kg": j(self.payload_kg), "battery_j": j(self.battery_j), "cost_per_s": self.cost_per_s,
                 "skills": {s.name: s.to_dict() for s in self.skills}, "origin": dict(self.origin)}
 
 
-_KEYS = {"name", "position", "speed", "energy_per_m", "terrain", "sensor_range", "footprint", "payload",
-         "skills", "skill_figures", "battery", "cost_per_s", "origin"}
+_KEYS = {"name", "position", "speed", "energy_per_m", "terrain", "rough_speed", "rough_energy_per_m",
+         "sensor_range", "footprint", "payload", "skills", "skill_figures", "battery", "cost_per_s", "origin"}
 
 
 def capabilities_from_config(d: Mapping[str, Any], figures: Mapping[str, Mapping[str, SkillFigure]] | None = None
                              ) -> Capabilities:
     """A record from a config table (keys: name, position [m], speed [m/s], energy_per_m [J/m],
-    terrain [kinds], sensor_range [m], footprint [m, 0 = none], payload [kg], skills [names],
+    terrain [kinds], rough_speed [m/s], rough_energy_per_m [J/m], sensor_range [m], footprint [m, 0 = none], payload [kg], skills [names],
     skill_figures {skill: variant | {run = DIR} | {file = PATH, variant = V}}, battery [J],
     cost_per_s, origin). Each named skill's figure is *measured*: the default variant of
     ``figures`` (the bundled figures file unless given) or the source ``skill_figures`` names."""
@@ -212,7 +258,8 @@ def capabilities_from_config(d: Mapping[str, Any], figures: Mapping[str, Mapping
     figs = tuple(resolve_figure(s, sources.get(s), figures) for s in skills)
     return Capabilities(
         name=d["name"], position=tuple(d["position"]),
-        locomotion=Locomotion(d["speed"], d["energy_per_m"], frozenset(d.get("terrain", ["flat"]))),
+        locomotion=Locomotion(d["speed"], d["energy_per_m"], frozenset(d.get("terrain", ["flat"])),
+                              rough_speed=d.get("rough_speed"), rough_energy_per_m=d.get("rough_energy_per_m")),
         sensing=Sensing(d.get("sensor_range", 4.0), d.get("footprint", 1.0)),
         payload_kg=d.get("payload", math.inf), skills=figs, battery_j=d.get("battery", math.inf),
         cost_per_s=d.get("cost_per_s", 1.0), origin=tuple((str(k), str(v)) for k, v in dict(d.get("origin", {})).items()))

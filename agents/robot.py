@@ -65,7 +65,9 @@ class Robot:
     figures: measured figures of its skills (see module docstring); has_footprint: whether it
     carries a footprint sensor (parts that sweep an area need one); turn_rate: top yaw rate,
     rad/s (default inf: turning costs no time); lane_overlap: lane spacing as a fraction of
-    sensor_width, in (0, 1] (default 1.0: lanes a full swath apart).
+    sensor_width, in (0, 1] (default 1.0: lanes a full swath apart); rough_speed: speed on
+    rough terrain, m/s (default None: the same as ``speed``; whether it may go there at all is
+    the skill ``"terrain:rough"``).
     """
 
     name: str
@@ -81,6 +83,7 @@ class Robot:
     has_footprint: bool = True
     turn_rate: float = math.inf
     lane_overlap: float = 1.0
+    rough_speed: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -125,6 +128,13 @@ class Robot:
             raise ValueError(f"robot {self.name!r} lane_overlap must be a fraction of the swath in (0, 1], "
                              f"got {self.lane_overlap!r}")
         object.__setattr__(self, "lane_overlap", ov)
+        if self.rough_speed is not None:
+            object.__setattr__(self, "rough_speed", _positive(f"{self.name!r} rough_speed", self.rough_speed))
+
+    @property
+    def speed_rough(self) -> float:
+        """Speed on rough terrain, m/s (``rough_speed``, or ``speed`` when it is None)."""
+        return self.speed if self.rough_speed is None else self.rough_speed
 
     def figure(self, skill: str) -> SkillFigure | None:
         """The measured figure of ``skill`` (None when unmeasured or not carried)."""

@@ -10,6 +10,17 @@ into time, energy and utility with its private capabilities (``agents.robot.Robo
 
 (the issue's coverage time = travel time + area / (speed * sensor width)).
 
+**Rough terrain (issue 13).** A part may state the share of its path and sweep that lies on
+rough ground (``PartStats.rough_path_m``, ``rough_sweep_m2``; public geometry). It is priced at
+the robot's private rough speed ``v_r = Robot.speed_rough`` (its measured rough-terrain speed,
+or ``speed`` when it has none), with the plain swath model of :func:`sweep_time`:
+
+    time += rough_path_m / v_r + rough_sweep_m2 / (v_r * sensor_width)               [s]
+
+and energy stays ``power * time`` (so rough ground costs ``power / v_r`` J/m). Whether the
+robot may go there at all is the task's ``requires["terrain:rough"]``; a rough sweep needs a
+footprint sensor like a flat one.
+
 **Coverage lanes (issue 12).** When the part states its extent across its lanes
 (``PartStats.lane_extent_m`` = ``E`` m, public geometry: lanes run along the part's longer
 side), the sweep is priced the way the mission executor
@@ -94,7 +105,9 @@ class PartStats:
     feasible: task-level rule satisfied; requires: skill name -> bool array (part needs it);
     skill_uses: skill name -> successful uses the part needs (count array; > 0 also requires it);
     lane_extent_m: the part's extent (m) across its coverage lanes (lanes along its longer
-    side), or None to price sweeping by the swath alone (module docstring).
+    side), or None to price sweeping by the swath alone (module docstring); rough_path_m,
+    rough_sweep_m2: distance walked (m) and area swept (m²) on rough terrain, priced at the
+    robot's rough speed (None = 0; ``path_m`` and ``sweep_m2`` are then the flat shares).
     """
 
     dim: np.ndarray
@@ -107,6 +120,8 @@ class PartStats:
     requires: dict[str, np.ndarray] = field(default_factory=dict)
     skill_uses: dict[str, np.ndarray] = field(default_factory=dict)
     lane_extent_m: np.ndarray | None = None
+    rough_path_m: np.ndarray | None = None
+    rough_sweep_m2: np.ndarray | None = None
 
 
 def skill_time(robot: Robot, skill_uses: dict[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -161,11 +176,13 @@ def lane_count(extent_m, width_m: float, overlap: float) -> np.ndarray:
     return np.where(e > width_m, more, 1.0)
 
 
-def sweep_time(robot: Robot, sweep_m2, lane_extent_m=None) -> np.ndarray:
+def sweep_time(robot: Robot, sweep_m2, lane_extent_m=None, *, speed: float | None = None) -> np.ndarray:
     """Seconds ``robot`` takes to sweep ``sweep_m2`` m² (elementwise): by the swath alone without
-    ``lane_extent_m``, else lanes + links + turns over that extent (module docstring)."""
+    ``lane_extent_m``, else lanes + links + turns over that extent (module docstring); at
+    ``speed`` m/s (default the robot's flat ``speed``; its rough speed for rough ground)."""
+    v = robot.speed if speed is None else float(speed)
     a = np.asarray(sweep_m2, dtype=float)
-    plain = a / robot.coverage_rate
+    plain = a / (v * robot.sensor_width)
     if lane_extent_m is None:
         return plain
     e = np.broadcast_to(np.asarray(lane_extent_m, dtype=float), a.shape)
@@ -173,8 +190,8 @@ def sweep_time(robot: Robot, sweep_m2, lane_extent_m=None) -> np.ndarray:
     n = lane_count(e, w, robot.lane_overlap)
     has = e > 0
     es = np.where(has, e, 1.0)
-    lanes = n * (a / es) / robot.speed
-    links = np.maximum(e - w, 0.0) / robot.speed
+    lanes = n * (a / es) / v
+    links = np.maximum(e - w, 0.0) / v
     turns = (n - 1.0) * np.pi / robot.turn_rate
     return np.where(has & (a > 0), lanes + links + turns, plain)
 
@@ -187,6 +204,11 @@ def evaluate_part(robot: Robot, stats: PartStats, deadline_s: float | None = Non
     empty = dim <= 0
     travel_t = np.asarray(stats.travel_m, dtype=float) / robot.speed
     t = travel_t + np.asarray(stats.path_m) / robot.speed + sweep_time(robot, stats.sweep_m2, stats.lane_extent_m)
+    rough_sweep = np.zeros(len(dim)) if stats.rough_sweep_m2 is None else np.asarray(stats.rough_sweep_m2, float)
+    if stats.rough_path_m is not None:
+        t = t + np.asarray(stats.rough_path_m, dtype=float) / robot.speed_rough
+    if stats.rough_sweep_m2 is not None:
+        t = t + sweep_time(robot, rough_sweep, speed=robot.speed_rough)
     st, can = skill_time(robot, stats.skill_uses, len(dim))
     t = np.where(empty, 0.0, t + st)
     e = robot.power * t
@@ -206,6 +228,6 @@ def evaluate_part(robot: Robot, stats: PartStats, deadline_s: float | None = Non
             ok &= ~np.asarray(need, dtype=bool)
     ok &= can
     if not robot.has_footprint:
-        ok &= ~(np.asarray(stats.sweep_m2, dtype=float) > 0)
+        ok &= ~((np.asarray(stats.sweep_m2, dtype=float) > 0) | (rough_sweep > 0))
     ok |= empty
     return Evaluation(utility=u, time_s=t, energy_j=e, feasible=ok)

@@ -12,14 +12,15 @@ from modules.parts import (BRICK, CELL, FACES, HEAD, JOINT, MODULE_TYPES, Module
 from modules.phenotype import (Robot, World, apply_targets, build, head_poses, joint_states,
                                read_ranges, remove)
 from modules.simulate import RolloutResult, evaluate_json, simulate
+from modules.terrain import RoughTerrain, add_heightfield, height_at, terrain_heights
 
 __all__ = [
     "BRICK", "CELL", "FACES", "FIXED_BODIES", "HEAD", "JOINT", "MODULE_TYPES", "MUTATIONS",
     "BrainBatch", "BrainParams", "Generation", "Genome", "InvalidGenome", "ModuleType", "Node",
-    "Placed", "Robot", "RolloutResult", "SearchResult", "World", "apply_targets", "build",
+    "Placed", "Robot", "RolloutResult", "RoughTerrain", "SearchResult", "World", "apply_targets", "build",
     "cpg_structure", "crossover", "evaluate_json", "evolve_bodies", "evolve_brain",
-    "fixed_body", "head_poses", "joint_states", "layout", "module_type", "mutate",
+    "add_heightfield", "fixed_body", "head_poses", "height_at", "joint_states", "layout", "module_type", "mutate",
     "param_bounds", "param_vector", "quadruped", "random_brain", "random_genome",
     "random_params", "random_search", "read_ranges", "remove", "sensor_inputs", "simulate",
-    "snake", "validate", "with_params",
+    "snake", "terrain_heights", "validate", "with_params",
 ]

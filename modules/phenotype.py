@@ -35,6 +35,7 @@ import pybullet as pb
 
 from modules.genome import Genome, layout, validate
 from modules.parts import CELL, FACE_DIRS, HEAD, MODULE_TYPES, face_rotation
+from modules.terrain import RoughTerrain, add_heightfield, terrain_heights
 
 __all__ = ["World", "Robot", "build", "remove", "read_ranges", "head_poses", "apply_targets",
            "joint_states", "TIME_STEP", "SERVO_KP"]
@@ -71,14 +72,22 @@ class World:
     """One pybullet DIRECT client with a ground plane and the fixed physics settings.
 
     Use as a context manager or call :meth:`close`; ``client`` is the pybullet client id.
+    ``terrain``: None (default) for the flat plane, or a :class:`modules.terrain.RoughTerrain`
+    to stand on that heightfield instead (same settings and friction; its start pad is at
+    height 0, the plane's level). ``plane`` is the ground's body id either way.
     """
 
-    def __init__(self, time_step: float = TIME_STEP, friction: float = 1.0) -> None:
+    def __init__(self, time_step: float = TIME_STEP, friction: float = 1.0,
+                 terrain: "RoughTerrain | None" = None) -> None:
         self.client = pb.connect(pb.DIRECT)
         if self.client < 0:
             raise RuntimeError("pybullet could not open a DIRECT client")
         self.time_step = float(time_step)
         self.friction = float(friction)
+        if terrain is not None and not isinstance(terrain, RoughTerrain):
+            raise TypeError(f"terrain must be None (flat) or a RoughTerrain, got {terrain!r}")
+        self.terrain = terrain
+        self._heights = None if terrain is None else terrain_heights(terrain)
         self.closed = False
         self.reset()
 
@@ -93,12 +102,15 @@ class World:
         pb.setPhysicsEngineParameter(fixedTimeStep=self.time_step, numSolverIterations=50,
                                      numSubSteps=0, deterministicOverlappingPairs=1,
                                      physicsClientId=c)
-        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
-        pvis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[50, 50, 0.001],
-                                    visualFramePosition=[0, 0, -0.001],
-                                    rgbaColor=[0.55, 0.6, 0.55, 1], physicsClientId=c)
-        self.plane = pb.createMultiBody(0, plane, pvis, physicsClientId=c)
-        pb.changeDynamics(self.plane, -1, lateralFriction=self.friction, physicsClientId=c)
+        if self.terrain is None:
+            plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+            pvis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[50, 50, 0.001],
+                                        visualFramePosition=[0, 0, -0.001],
+                                        rgbaColor=[0.55, 0.6, 0.55, 1], physicsClientId=c)
+            self.plane = pb.createMultiBody(0, plane, pvis, physicsClientId=c)
+            pb.changeDynamics(self.plane, -1, lateralFriction=self.friction, physicsClientId=c)
+        else:
+            self.plane = add_heightfield(c, self.terrain, friction=self.friction, heights=self._heights)
         self._shapes: dict[str, tuple[int, int, int, int]] = {}
         self.robots: list[Robot] = []
 

@@ -12,7 +12,13 @@ a sub-task from what it needs. A job is one of
   needs the payload; path = (2 * uses - 1) * |to - at| (back and forth, ending at ``to``).
 
 Every job lies on a terrain (``flat`` or ``rough``); a job on rough terrain requires the
-skill ``"terrain:rough"`` (see :mod:`agents.capabilities`). ``skill`` overrides the kind's skill
+skill ``"terrain:rough"`` (see :mod:`agents.capabilities`), and its work — a carry's inner path,
+a survey's area — is priced at the robot's rough-terrain speed (``PartStats.rough_path_m``,
+``rough_sweep_m2``; :func:`agents.utility.evaluate_part`). Travel between jobs (the tour's legs
+from the start and between exit and entry points) is priced at the flat speed (choice: a job's
+``terrain`` says where its work lies, not what lies between the sites; a map with terrain
+regions along the way is the task world's business, not this price's). With no rough job the
+stats are exactly as before (no rough fields). ``skill`` overrides the kind's skill
 (any registered skill name, so a new skill plugs in here as data). Skill uses are priced by
 the robot (:func:`agents.utility.evaluate_part`): ``uses * time_per_use / success_rate``,
 refused without the skill.
@@ -142,10 +148,20 @@ class JobsTask(DiscreteTask):
         path, _ = self.tour(own, position)
         ownf = own.astype(float)
         zero = np.zeros(len(own))
-        req = {"terrain:rough": (own & self.rough[None, :]).any(axis=1)} if self.rough.any() else {}
+        rough_kw = {}
+        req = {}
+        if self.rough.any():
+            req = {"terrain:rough": (own & self.rough[None, :]).any(axis=1)}
+            rough_path = ownf @ np.where(self.rough, self.inner_m, 0.0)
+            rough_area = ownf @ np.where(self.rough, self.area, 0.0)
+            path = path - rough_path                        # the tour's travel and flat inner paths
+            rough_kw = dict(rough_path_m=rough_path, rough_sweep_m2=rough_area)
+            area = ownf @ np.where(self.rough, 0.0, self.area)
+        else:
+            area = ownf @ self.area
         return PartStats(dim=ownf @ self.value, reward=ownf @ self.value, travel_m=zero, path_m=path,
-                         sweep_m2=ownf @ self.area, max_mass=np.where(own, self.mass[None, :], 0.0).max(axis=1),
-                         requires=req, skill_uses={s: ownf @ u for s, u in self.uses.items()})
+                         sweep_m2=area, max_mass=np.where(own, self.mass[None, :], 0.0).max(axis=1),
+                         requires=req, skill_uses={s: ownf @ u for s, u in self.uses.items()}, **rough_kw)
 
     def describe_part(self, x: np.ndarray, R: int, i: int) -> list[str]:
         return [self.jobs[m]["name"] for m in np.flatnonzero(self.owners(x, R)[0] == i)]
