@@ -1,7 +1,8 @@
 """One capability model for every robot of a team: locomotion, sensing, payload, skills.
 
 A :class:`Capabilities` record is plain data (issue 9): how a robot moves (``Locomotion``:
-speed, energy per metre, the terrain it can cross), what it senses (``Sensing``: range and
+speed, energy per metre, the terrain it can cross, and its speed and energy per metre on rough
+ground, measured for an evolved walker on a heightfield — issue 13), what it senses (``Sensing``: range and
 footprint), what it carries (payload) and which skills it has, each skill with the figures
 *measured* by that skill's own experiment (:class:`agents.skill_registry.SkillFigure`, read from
 a run directory or the bundled figures file, never typed in). Wheeled robots, picking arms and
