@@ -49,6 +49,11 @@ __all__ = [
     "solve_ik",
     "choose_reachable_grasp",
     "joint_trajectory",
+    "JOINT_MAX_SPEED",
+    "HOME_Q",
+    "GRIPPER_CLOSE_S",
+    "quintic_duration",
+    "pick_motion_time",
     "repeatability_report",
 ]
 
@@ -300,6 +305,63 @@ def joint_trajectory(q0: np.ndarray, q1: np.ndarray, duration: float, dt: float)
     s = np.linspace(0.0, 1.0, n)
     blend = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
     return q0 + blend[:, None] * (q1 - q0)
+
+
+#: Maximum speed of each joint of :data:`SEED_ARM` (rad/s). The seed gives none; 1 rad/s is a
+#: bench-top 5-DOF arm's servo speed (57 deg/s), the same for all five joints.
+JOINT_MAX_SPEED = np.full(5, 1.0)
+
+#: The arm's rest configuration (rad), arm folded up and back over its base; the same as
+#: ``envs.bin_pick.BinPickEnv.home`` (a pick starts and ends there).
+HOME_Q = np.array([0.0, np.deg2rad(110), np.deg2rad(-100), np.deg2rad(-100), 0.0])
+
+#: Time (s) the gripper takes to close on a part, as ``envs.bin_pick.BinPickEnv.execute_pick``.
+GRIPPER_CLOSE_S = 0.8
+
+#: Peak of the quintic time scaling's speed ``ds/dt`` for a move of unit length and duration:
+#: ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` peaks at ``tau = 1/2`` with ``30/16 = 1.875``.
+QUINTIC_PEAK = 1.875
+
+
+def quintic_duration(q0: np.ndarray, q1: np.ndarray, max_speed=JOINT_MAX_SPEED,
+                     min_duration: float = 0.25) -> float:
+    """Duration (s) of the quintic joint move of :func:`joint_trajectory` from ``q0`` to ``q1``
+    (rad) that keeps every joint within its speed limit ``max_speed`` (rad/s, one per joint or a
+    scalar): joint ``j`` peaks at ``1.875 |dq_j| / T``, so ``T = max(min_duration,
+    1.875 max_j |dq_j| / max_speed_j)``. ``min_duration`` (s) is the shortest move the controller
+    plans (settling), so even a tiny move costs it. Angles are not wrapped: a revolute joint
+    with limits travels the real difference."""
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+    if q0.shape != q1.shape or q0.ndim != 1:
+        raise ValueError(f"q0 and q1 must be joint vectors of one shape, got {q0.shape}, {q1.shape}")
+    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(q1))):
+        raise ValueError("joint angles must be finite")
+    v = np.broadcast_to(np.asarray(max_speed, float), q0.shape)
+    if not np.all(v > 0) or not min_duration >= 0:
+        raise ValueError(f"max_speed must be > 0 rad/s and min_duration >= 0 s, got {max_speed}, "
+                         f"{min_duration}")
+    return float(max(min_duration, QUINTIC_PEAK * float(np.max(np.abs(q1 - q0) / v))))
+
+
+def pick_motion_time(q_above: np.ndarray, q_grasp: np.ndarray, q_lift: np.ndarray,
+                     q_home: np.ndarray = HOME_Q, *, max_speed=JOINT_MAX_SPEED,
+                     close_s: float = GRIPPER_CLOSE_S, min_duration: float = 0.25) -> dict:
+    """Seconds of each stage of a top-down pick, the sequence of
+    ``envs.bin_pick.BinPickEnv.execute_pick``: home -> above -> grasp, close the gripper
+    (``close_s``), grasp -> lift -> home, each move a speed-limited quintic
+    (:func:`quintic_duration`). Returns ``{"home_above", "above_grasp", "close",
+    "grasp_lift", "lift_home", "total"}`` (s)."""
+    if close_s < 0:
+        raise ValueError(f"close_s must be >= 0 s, got {close_s}")
+
+    def move(a, b):
+        return quintic_duration(a, b, max_speed, min_duration)
+
+    out = {"home_above": move(q_home, q_above), "above_grasp": move(q_above, q_grasp),
+           "close": float(close_s), "grasp_lift": move(q_grasp, q_lift),
+           "lift_home": move(q_lift, q_home)}
+    out["total"] = float(sum(out.values()))
+    return out
 
 
 def repeatability_report(q: np.ndarray, rng: np.random.Generator, arm: Arm = SEED_ARM,
