@@ -1,4 +1,4 @@
-"""The team_mission kind and the evolved-robot export (issue 9)."""
+"""The team_mission kind (executed in the task world) and the evolved-robot export."""
 
 import json
 import tomllib
@@ -43,12 +43,34 @@ def _owner(assignment: dict) -> dict:
     return {p["job"] if isinstance(p, dict) else p: r for r, ps in assignment.items() for p in ps}
 
 
-def test_bundled_config_runs_and_reports_the_contract(bundled):
+def _small(**changes) -> TeamMissionConfig:
+    """Three robots, four jobs: a survey, an inspection, a pick and its carry (seconds to run)."""
+    d = tomllib.loads(CONFIG.read_text())
+    d["robots"] = [r for r in d["robots"] if r["name"] != "walker"]
+    keep = ("survey_A", "inspect_2", "pick_bin1", "carry_bin1")
+    d["jobs"] = [j for j in d["jobs"] if j["name"] in keep]
+    for j in d["jobs"]:
+        if j["name"] == "pick_bin1":
+            j["uses"] = 2
+        if j["name"] == "carry_bin1":
+            j["uses"] = 2
+        if j["name"] == "inspect_2":
+            j["uses"] = 2
+    d.update(changes)
+    return TeamMissionConfig(**d)
+
+
+def test_bundled_config_runs_every_method_in_the_task_world(bundled):
     s, _ = bundled
-    assert s["completed"] and s["completed_skills_ignored"]
-    assert s["completion_s"] > 0 and s["completion_s_skills_ignored"] > 0
+    assert s["executed_in"] == "task_world"
+    assert set(s["completion_s"]) == {"negotiation", "auction", "cbba", "centralized", "skills_ignored"}
+    assert all(s["completed"].values()) and all(v > 0 for v in s["completion_s"].values())
     jobs = [j.name for j in _cfg().jobs]
     assert sorted(_owner(s["assignment"])) == sorted(jobs)      # every job taken exactly once
+    h = s["headline"]
+    assert h["best_baseline"] in ("auction", "cbba")
+    assert h["ratio"] == pytest.approx(s["completion_s"]["negotiation"] / s["completion_s"][h["best_baseline"]])
+    assert h["best_baseline_s"] == min(s["completion_s"]["auction"], s["completion_s"]["cbba"])
     json.dumps(s)
 
 
@@ -57,54 +79,91 @@ def test_skills_decide_who_takes_inspection_picking_and_rough_terrain(bundled):
     own = _owner(s["assignment"])
     assert own["inspect_1"] == own["inspect_2"] == "wheel_a"       # the only pose_estimation robot
     assert own["pick_bin1"] in ("wheel_b", "arm") and own["pick_bin2"] in ("wheel_b", "arm")
-    assert own["survey_B"] == own["carry_B"] == "walker"             # the only rough-terrain robot
+    assert own["survey_B"] != "wheel_a" and own["carry_B"] != "wheel_a"   # it cannot cross the rubble
     part = next(p for p in s["assignment"]["wheel_a"] if p["job"] == "inspect_1")
     fig = load_figures_file(BUNDLED_FIGURES)["pose_estimation"]["default"]
     assert part["decided_by"]["pose_estimation"]["success_rate"] == fig.success_rate
-    assert "refused" in part["alternatives"]["walker"]
+    assert part["alternatives"]["walker"] == {"refused": "lacks pose_estimation"}
+    b = next(p for p in s["assignment"][own["survey_B"]] if p["job"] == "survey_B")
+    assert b["alternatives"]["wheel_a"] == {"refused": "cannot cross rough terrain"}
+
+
+def test_the_skills_code_runs_at_every_use(bundled):
+    s, rows = bundled
+    calls = s["skill_calls"]
+    assert set(calls) == {"pose", "binpick"}
+    cfg = _cfg()
+    uses = {k: sum(j.uses for j in cfg.jobs if j.kind == k) for k in ("inspect", "pick")}
+    assert calls["pose"]["successes"] == uses["inspect"] and calls["pose"]["calls"] >= uses["inspect"]
+    assert calls["binpick"]["successes"] == uses["pick"] and calls["binpick"]["calls"] >= uses["pick"]
+    att = [r for r in rows if r.get("type") == "skill_call" and r["method"] == "negotiation"]
+    pose = [r for r in att if r["skill"] == "pose_estimation"]
+    assert len(pose) == calls["pose"]["calls"]
+    ok = [r for r in pose if r["ok"]]
+    assert ok and all(r["rot_err_deg"] <= 5.0 for r in ok)            # scored against the truth
+    assert any(not r["ok"] for r in att) or calls["pose"]["calls"] == uses["inspect"]
+    picks = [r for r in att if r["skill"] == "bin_picking"]
+    assert all(r["motion_s"] > 0 for r in picks if r["ok"])            # time from the arm trajectory
+    assert sum(r["time_s"] for r in att) == pytest.approx(calls["pose"]["time_s"] + calls["binpick"]["time_s"],
+                                                          abs=1e-4)
+    # the robot stands still for the attempts' time: skill segments of the timeline add up to it
+    tl = next(r for r in rows if r.get("type") == "timeline" and r["method"] == "negotiation")["robots"]
+    seg = sum(b - a for segs in tl.values() for lab, job, a, b in segs if lab == "skill")
+    assert seg >= sum(r["time_s"] for r in att) - 1e-6
 
 
 def test_ignoring_skills_makes_robots_fail_jobs_and_the_mission_slower(bundled):
     s, rows = bundled
-    assert s["failures"]["skills"] == []
+    assert s["failures"]["negotiation"] == []
     fails = s["failures"]["skills_ignored"]
     assert any(f["reason"].startswith("lacks") for f in fails)
-    assert s["completion_s_skills_ignored"] > s["completion_s"]
-    done = [r for r in rows if r.get("type") == "job" and r["mode"] == "skills" and r["ok"]]
-    assert max(r["end_s"] for r in done) == pytest.approx(s["completion_s"])
+    assert s["completion_s"]["skills_ignored"] > s["completion_s"]["negotiation"]
+    assert s["speedup"] == pytest.approx(s["completion_s"]["skills_ignored"] / s["completion_s"]["negotiation"])
+    done = [r for r in rows if r.get("type") == "job" and r["method"] == "negotiation" and r["ok"]]
+    assert max(r["end_s"] for r in done) == pytest.approx(s["completion_s"]["negotiation"])
 
 
 def test_execution_respects_the_order_of_work(bundled):
     _, rows = bundled
-    for mode in ("skills", "skills_ignored"):
-        end = {r["job"]: r["end_s"] for r in rows if r.get("type") == "job" and r["mode"] == mode and r["ok"]}
-        start = {r["job"]: r["start_s"] for r in rows if r.get("type") == "job" and r["mode"] == mode and r["ok"]}
+    for method in ("negotiation", "auction", "cbba", "centralized", "skills_ignored"):
+        ok = [r for r in rows if r.get("type") == "job" and r["method"] == method and r["ok"]]
+        end = {r["job"]: r["end_s"] for r in ok}
+        start = {r["job"]: r["start_s"] for r in ok}
         for j in _cfg().jobs:
             for a in j.after:
-                assert start[j.name] >= end[a] - 1e-9, (mode, j.name, a)
+                assert start[j.name] >= end[a] - 1e-9, (method, j.name, a)
 
 
-def test_removing_a_skill_moves_the_parts_that_need_it(bundled):
-    d = tomllib.loads(CONFIG.read_text())
+def test_robots_move_in_the_world_and_stay_off_terrain_they_cannot_cross(bundled):
+    s, rows = bundled
+    for m, dist in s["distance_m"].items():
+        assert all(d > 0 for n, d in dist.items() if s["plans"][m].get(n)), m
+    mp = next(r for r in rows if r.get("type") == "map")
+    (x0, y0), (x1, y1) = mp["rough"][0][0], mp["rough"][0][2]
+    for r in rows:
+        if r.get("type") == "sample":
+            x, y = r["pos"]["wheel_a"]
+            assert not (x0 + 0.2 < x < x1 - 0.2 and y0 + 0.2 < y < y1 - 0.2)
+
+
+def test_a_job_no_robot_can_do_is_refused_before_execution_with_its_reason():
+    d = _small(methods=["negotiation"]).model_dump()
     for r in d["robots"]:
-        if r["name"] == "wheel_b":
-            r["skills"] = ["bin_picking", "pose_estimation"]
-    with_b = run(TeamMissionConfig(**{**d, "modes": ["skills"]}), 0, SeedLog(None, 0))
-    for r in d["robots"]:
-        if r["name"] == "wheel_a":
-            r["skills"] = []
-    without_a = run(TeamMissionConfig(**{**d, "modes": ["skills"]}), 0, SeedLog(None, 0))
-    before = _owner(with_b["assignment"])
-    assert "wheel_a" in {before["inspect_1"], before["inspect_2"]}      # both can inspect: they share
-    own = _owner(without_a["assignment"])
-    assert own["inspect_1"] == own["inspect_2"] == "wheel_b"            # a lost the skill: b takes all
-    assert without_a["completed"] and without_a["failures"]["skills"] == []
+        r["skills"] = [k for k in r["skills"] if k != "pose_estimation"]
+        r["skill_figures"] = {k: v for k, v in r["skill_figures"].items() if k != "pose_estimation"}
+    log = _Log()
+    s = run(TeamMissionConfig(**d), 0, log)
+    why = s["unassignable"]["negotiation"]["inspect_2"]
+    assert "wheel_a: lacks pose_estimation" in why and "arm: lacks pose_estimation" in why
+    assert not any(r.get("type") == "job" and r["job"] == "inspect_2" for r in log.rows)
+    assert s["completion_s"]["negotiation"] is None and not s["completed"]["negotiation"]
 
 
 def test_same_seed_same_records():
     a, b = _Log(), _Log()
-    run(_cfg(modes=["skills", "skills_ignored"]), 3, a)
-    run(_cfg(modes=["skills", "skills_ignored"]), 3, b)
+    cfg = _small(methods=["negotiation", "auction"])
+    run(cfg, 3, a)
+    run(cfg, 3, b)
     strip = [[{k: v for k, v in r.items() if not k.startswith("wall")} for r in log.rows] for log in (a, b)]
     assert strip[0] == strip[1]
 
@@ -147,7 +206,7 @@ def test_mission_config_can_name_an_evolved_run(tmp_path):
     for r in cfg["robots"]:
         if r["name"] == "walker":
             r["evolved"] = {"run": str(d), "individual": "coevolution"}
-    s = run(TeamMissionConfig(**{**cfg, "modes": ["skills"]}), 0, SeedLog(None, 0))
+    s = run(TeamMissionConfig(**{**cfg, "methods": ["negotiation"]}), 0, SeedLog(None, 0))
     assert s["team"]["walker"]["origin"]["run"] == str(d)
     assert s["team"]["walker"]["locomotion"]["speed"] == pytest.approx(measure_gait(walker)["speed"])
 
@@ -191,25 +250,23 @@ def test_bad_mission_configs_are_rejected():
     with pytest.raises(ValidationError, match="measured, not given"):
         TeamMissionConfig(**bad)
     bad = json.loads(json.dumps(base))
+    bad = json.loads(json.dumps(base))
+    bad["jobs"][1]["terrain"] = "flat"
+    with pytest.raises(ValidationError, match="lies on 'rough' ground"):
+        TeamMissionConfig(**bad)
+    bad = json.loads(json.dumps(base))
+    bad["jobs"][0]["at"] = [30.0, 8.0]
+    with pytest.raises(ValidationError, match="outside the 24 x 16 m world"):
+        TeamMissionConfig(**bad)
+    bad = json.loads(json.dumps(base))
+    bad["robots"][0]["rough_speed"] = 0.2
+    with pytest.raises(ValidationError, match="does not include 'rough'"):
+        TeamMissionConfig(**bad)
+    bad = json.loads(json.dumps(base))
     bad["phases"] = [["carry_B", "survey_A"], [j["name"] for j in base["jobs"] if j["name"] not in
                                                ("carry_B", "survey_A")]]
     with pytest.raises(ValidationError, match="earlier phase"):
         TeamMissionConfig(**bad)
-
-
-def test_executed_attempts_match_the_measured_success_rate():
-    fig = load_figures_file(BUNDLED_FIGURES)["bin_picking"]["default"]
-    cfg = TeamMissionConfig(
-        robots=[dict(name="arm", position=[0.0, 0.0], speed=0.5, energy_per_m=10.0, footprint=0.0,
-                     skills=["bin_picking"])],
-        jobs=[dict(name="pick", kind="pick", at=[3.0, 4.0], uses=400)], modes=["skills"], max_attempts=1000)
-    log = _Log()
-    s = run(cfg, 0, log)
-    (rec,) = [r for r in log.rows if r.get("type") == "job"]
-    assert rec["attempts"] / 400 == pytest.approx(1 / fig.success_rate, rel=0.1)     # geometric mean 1/p
-    assert rec["end_s"] - rec["start_s"] == pytest.approx(rec["attempts"] * fig.time_per_use_s)
-    price = s["assignment"]["arm"][0]["price_s"]
-    assert price == pytest.approx(10.0 + 400 * fig.time_per_use_s / fig.success_rate, rel=1e-3)
 
 
 def test_ecosystem_individuals_by_id_and_best_school_speed(tmp_path):
@@ -237,5 +294,5 @@ def test_plot_draws_the_assignment_and_the_timeline(bundled, tmp_path):
     run_ = SimpleNamespace(summary=s, records=[{**r, "seed": 0} for r in rows], config={"seeds": [0]},
                            label="x")
     paths = plot([run_], tmp_path)
-    assert sorted(p.name for p in paths) == ["assignment.png", "timeline.png"]
+    assert sorted(p.name for p in paths) == ["assignment.png", "completion.png", "map.png", "timeline.png"]
     assert all(p.stat().st_size > 10_000 for p in paths)
