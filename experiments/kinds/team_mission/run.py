@@ -34,18 +34,46 @@ def build_team(cfg: TeamMissionConfig):
     return team
 
 
-def job_dicts(cfg: TeamMissionConfig) -> list[dict]:
+def random_sites(cfg: TeamMissionConfig, seed: int) -> dict[str, tuple[list[float], list[float] | None]]:
+    """Job name -> (site, drop point) drawn uniformly in the world from ``seed`` (1 m from the
+    walls; a survey's square inside the world). Jobs that share a site in the config (a bin and
+    its carry) share the drawn one, and so do carries that share a drop point."""
+    rng = np.random.default_rng([seed, 5])
+    W, H = cfg.world.width, cfg.world.height
+    drawn: dict[tuple, list[float]] = {}
+
+    def draw(key, margin):
+        if key not in drawn:
+            drawn[key] = [float(rng.uniform(margin, W - margin)), float(rng.uniform(margin, H - margin))]
+        return drawn[key]
+
+    out = {}
+    for j in cfg.jobs:
+        m = 1.0 + (np.sqrt(j.area_m2) / 2.0 if j.kind == "survey" else 0.0)
+        at = draw(("at",) + tuple(j.at), m)
+        to = draw(("to",) + tuple(j.to), 1.0) if j.to is not None else None
+        out[j.name] = (at, to)
+    return out
+
+
+def job_dicts(cfg: TeamMissionConfig, seed: int = 0) -> list[dict]:
     """The jobs as :class:`negotiation.JobsTask` dicts (validated, skills resolved, terrain from
-    the world) plus ``after`` and a survey's ``region``."""
+    the world) plus ``after`` and a survey's ``region`` (sites drawn from ``seed`` with
+    ``random_layout``)."""
     from negotiation import JobsTask
 
+    sites = random_sites(cfg, seed) if cfg.random_layout else {}
     out = []
     for j in cfg.jobs:
-        d = j.model_dump(exclude={"after", "target", "shapes", "region"}, exclude_none=True)
-        d["terrain"] = cfg.terrain_at(j.at)
+        d = j.model_dump(exclude={"after", "target", "shapes", "region", "terrain"}, exclude_none=True)
+        if j.name in sites:
+            d["at"], to = sites[j.name]
+            if to is not None:
+                d["to"] = to
+        d["terrain"] = cfg.terrain_at(d["at"])
         job = JobsTask([d]).jobs[0]
         job["after"] = list(j.after)
-        if j.region is not None:
+        if j.region is not None and j.name not in sites:
             job["region"] = list(j.region)
         out.append(job)
     return out
@@ -58,7 +86,7 @@ def build_setup(cfg: TeamMissionConfig, seed: int, team=None):
     from envs.task_world.job_mission import JobMissionSetup, job_world, robot_spec
 
     team = build_team(cfg) if team is None else team
-    jobs = job_dicts(cfg)
+    jobs = job_dicts(cfg, seed)
     rng = np.random.default_rng([seed, 3])
     targets, view = {}, {}
     for j in cfg.jobs:

@@ -202,6 +202,8 @@ class TeamMissionConfig(ExperimentConfig):
     cbba_tau_s: float = Field(60.0, gt=0, description="CBBA discount time scale, s")
     pose: PoseSkillConfig = Field(default_factory=PoseSkillConfig, description="what the inspecting camera sees")
     binpick: BinPickSkillConfig = Field(default_factory=BinPickSkillConfig, description="the bins' depth images")
+    random_layout: bool = Field(
+        False, description="draw every job's site (and a carry's drop point) anew from each seed; shared sites stay shared")
     gif: bool = Field(False, description="save an animated GIF of the negotiation's run in plots/")
     gif_every_s: float = Field(2.0, gt=0, description="simulated seconds between GIF frames")
 
