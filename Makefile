@@ -7,7 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench gallery clean
+.PHONY: run test bench gallery skill-figures clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ bench: $(STAMP)
 
 gallery: $(STAMP)
 	$(BIN)/python -m experiments.gallery
+
+# the bundled skill figures (agents/data/skill_figures.json) from >= 100 fresh trials per variant
+skill-figures: $(STAMP)
+	$(BIN)/python -m experiments.skill_figures --out agents/data/skill_figures.json --trials 100
 
 clean:
 	rm -rf $(VENV) runs

@@ -52,13 +52,21 @@ class MissingRunError(FileNotFoundError, ValueError):
 class SkillFigure:
     """Measured figures of one skill on one robot: ``success_rate`` in [0, 1] per attempt,
     ``time_per_use_s`` (s) per attempt, over ``trials`` attempts; ``source`` says where they
-    were read (run directory, kind, variant) as a tuple of (key, value) pairs."""
+    were read (run directory, kind, variant) as a tuple of (key, value) pairs.
+
+    ``compute_s`` (s) is the compute wall time of one attempt without any simulated motion
+    (bin picking: capture + pre-processing + matching + planning, not the arm's trajectory;
+    pose estimation: the solve itself); ``None`` means ``time_per_use_s``. ``ci95`` is the
+    Wilson 95 % interval ``(lo, hi)`` of the success rate, or ``None`` when not measured.
+    Neither takes part in equality (like ``source``), so figures compare as before."""
 
     name: str
     success_rate: float
     time_per_use_s: float
     trials: int = 0
     source: tuple[tuple[str, str], ...] = field(default=(), compare=False)
+    compute_s: float | None = field(default=None, compare=False)
+    ci95: tuple[float, float] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -76,6 +84,18 @@ class SkillFigure:
         if int(self.trials) < 0:
             raise ValueError(f"skill {self.name!r}: trials must be >= 0, got {self.trials}")
         object.__setattr__(self, "trials", int(self.trials))
+        c = self.time_per_use_s if self.compute_s is None else self.compute_s
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not 0.0 <= float(c) < math.inf:
+            raise ValueError(f"skill {self.name!r}: compute_s must be finite and >= 0, got {c!r}")
+        object.__setattr__(self, "compute_s", float(c))
+        if self.ci95 is not None:
+            try:
+                lo, hi = (float(x) for x in self.ci95)
+            except (TypeError, ValueError):
+                raise ValueError(f"skill {self.name!r}: ci95 must be a pair [lo, hi], got {self.ci95!r}") from None
+            if not 0.0 <= lo <= hi <= 1.0:
+                raise ValueError(f"skill {self.name!r}: ci95 must satisfy 0 <= lo <= hi <= 1, got {self.ci95!r}")
+            object.__setattr__(self, "ci95", (lo, hi))
         src = self.source
         if isinstance(src, Mapping):
             src = tuple((str(k), str(v)) for k, v in src.items())
@@ -91,7 +111,8 @@ class SkillFigure:
 
     def to_dict(self) -> dict:
         return {"name": self.name, "success_rate": self.success_rate, "time_per_use_s": self.time_per_use_s,
-                "trials": self.trials, "source": dict(self.source)}
+                "trials": self.trials, "source": dict(self.source), "compute_s": self.compute_s,
+                "ci95": None if self.ci95 is None else list(self.ci95)}
 
 
 @dataclass(frozen=True)
@@ -178,7 +199,13 @@ def figure_from_summary(name: str, summary: Mapping[str, Any], source: Mapping[s
     w = [r[2] / n if n else 1.0 / len(rows) for r in rows]
     sr = sum(wi * r[0] for wi, r in zip(w, rows))
     t = sum(wi * r[1] for wi, r in zip(w, rows))
-    return SkillFigure(spec.name, min(max(sr, 0.0), 1.0), t, n, tuple((source or {}).items()))
+    compute = None
+    stages = [s.get("stage_s") for s in _seed_summaries(summary)]
+    if spec.kind == "binpick" and all(isinstance(x, Mapping) and "motion" in x for x in stages):
+        # the vision host's compute per pick: every stage but the simulated arm motion
+        compute = max(0.0, t - sum(wi * float(x["motion"]) for wi, x in zip(w, stages)))
+    return SkillFigure(spec.name, min(max(sr, 0.0), 1.0), t, n, tuple((source or {}).items()),
+                       compute_s=compute)
 
 
 def figure_from_run(name: str, run_dir: str | Path) -> SkillFigure:
@@ -224,8 +251,11 @@ def load_figures_file(path: str | Path) -> dict[str, dict[str, SkillFigure]]:
         for var, f in variants.items():
             try:
                 src = {"file": p.name, "variant": var, **{k: str(v) for k, v in f.get("source", {}).items()}}
+                ci = f.get("ci95")
                 out[name.lower()][var] = SkillFigure(name, f["success_rate"], f["time_per_use_s"],
-                                                     f.get("trials", 0), tuple(src.items()))
+                                                     f.get("trials", 0), tuple(src.items()),
+                                                     compute_s=f.get("compute_s"),
+                                                     ci95=None if ci is None else tuple(ci))
             except (KeyError, AttributeError):
                 raise ValueError(f"{str(p)!r}: skills.{name}.{var} needs success_rate and time_per_use_s") from None
     return out
