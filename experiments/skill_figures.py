@@ -27,8 +27,9 @@ plus the simulated arm motion, as the kind's ``mean_pick_s``), ``time_per_use_s_
 ± 1.96 sd / sqrt(n) over trials, sd with n - 1), ``compute_s`` (mean compute wall time per
 attempt: pose, the solve; bin picking, capture + pre-processing + matching + planning, without
 the arm motion, which a mission adds from its own trajectory) with ``compute_s_ci95``,
-``trials`` and ``source`` (kind, run name, resolved config as JSON, git commit, run start,
-date). Top level: ``produced_by`` (the exact command), ``machine``, ``date``,
+``trials`` and ``source`` (kind, run name, resolved config as JSON, ``skill_settings`` — the
+skill's own defaults that the config does not name, see :func:`skill_settings` — git commit,
+run start, date). Top level: ``produced_by`` (the exact command), ``machine``, ``date``,
 ``trials_requested``. The format stays readable by
 :func:`agents.skill_registry.load_figures_file`.
 
@@ -36,8 +37,8 @@ Choices: one seed per variant (the trials within a run are independent draws of 
 solver seed; more seeds would only add calibrations). Wall-clock figures depend on the machine
 and its load; ``machine`` says where they were measured. :func:`expected_config` rebuilds the
 config a variant would be run with today; ``tests/agents/test_skill_figures_file.py`` compares
-it with the config stored in the shipped file, so a changed default fails the tests until the
-file is regenerated.
+it (and :func:`skill_settings`) with what the shipped file stores, so a changed default of the
+kind or of the skill fails the tests until the file is regenerated.
 """
 
 from __future__ import annotations
@@ -57,8 +58,8 @@ from typing import Any, Mapping
 
 from agents.skill_registry import BUNDLED_FIGURES, figure_from_run, skill_spec
 
-__all__ = ["Variant", "VARIANTS", "Z95", "wilson_interval", "mean_interval", "expected_config",
-           "config_json", "measure", "figures_from_run", "stale_fields", "main"]
+__all__ = ["Variant", "VARIANTS", "Z95", "wilson_interval", "mean_interval", "variant_sets", "expected_config",
+           "config_json", "skill_settings", "measure", "figures_from_run", "stale_fields", "main"]
 
 #: the two-sided 95 % normal quantile
 Z95 = 1.959963984540054
@@ -147,12 +148,43 @@ def expected_config(v: Variant, trials: int, schema=None):
     return schema.model_validate(data)
 
 
+def expected_config_from(v: Variant, data: Mapping[str, Any]):
+    """A stored (resolved) config of variant ``v``'s kind, validated again."""
+    from experiments.config import validate
+
+    return validate(dict(data), v.key)[1]
+
+
 def config_json(cfg) -> str:
     """A resolved config as the figures file stores it: the run's ``config.toml`` as compact,
     key-sorted JSON (the same text the runner writes, read back)."""
     from experiments.config import to_toml
 
     return json.dumps(tomllib.loads(to_toml(cfg)), sort_keys=True, separators=(",", ":"))
+
+
+def skill_settings(v: Variant, cfg) -> dict:
+    """The skill's own settings that the kind's config does not name but the measurement
+    depends on: for ``pose``, the :class:`~agents.skills.evopose.EvoPoseConfig` the kind builds
+    for ``evopose`` (its defaults plus the config's ``pop_size`` and ``budget``); for
+    ``binpick``, the keyword defaults of :class:`~agents.skills.bin_picking.BinPickingSkill`
+    that the kind leaves alone (voxel, floor margin, gripper opening)."""
+    import dataclasses
+    import inspect
+
+    if v.kind == "pose":
+        from agents.skills.evopose import EvoPoseConfig
+
+        d = dataclasses.asdict(EvoPoseConfig(pop_size=cfg.pop_size, budget=cfg.budget))
+    elif v.kind == "binpick":
+        from agents.skills.bin_picking import BinPickingSkill
+
+        named = {"sampling_step", "distance_step", "angle_bins", "model_points", "seed"}
+        d = {k: p.default for k, p in inspect.signature(BinPickingSkill.__init__).parameters.items()
+             if p.kind is inspect.Parameter.KEYWORD_ONLY and k not in named}
+    else:
+        d = {}
+    return json.loads(json.dumps(d, sort_keys=True))
 
 
 def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
@@ -223,6 +255,8 @@ def figures_from_run(v: Variant, run: str | Path) -> dict:
         "compute_s": _r(c), "compute_s_ci95": [_r(clo), _r(chi)],
         "source": {"kind": v.kind, "run": run.name,
                    "config": json.dumps(cfg, sort_keys=True, separators=(",", ":")),
+                   "skill_settings": json.dumps(skill_settings(v, expected_config_from(v, cfg)), sort_keys=True,
+                                                separators=(",", ":")),
                    "git_commit": str(meta.get("git_commit")), "started": str(meta.get("started")),
                    "date": str(meta.get("ended") or meta.get("started"))},
     }
