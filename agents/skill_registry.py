@@ -314,7 +314,10 @@ def resolve_figure(name: str, source: str | Mapping[str, Any] | None = None,
 def write_figures_file(path: str | Path, runs: Mapping[tuple[str, str], str | Path],
                        produced_by: list[str] | None = None) -> dict:
     """Read ``{(skill, variant): run_dir}`` from their run directories and write a figures file
-    (rounded to 6 significant digits; each entry keeps its run's kind, config and git commit)."""
+    (rounded to 6 significant digits; each entry keeps its run's kind, config and git commit).
+    The low-level bundler of existing runs; the shipped file comes from
+    ``python -m experiments.skill_figures``, which also writes intervals from the per-trial
+    records."""
     import tomllib
 
     out: dict[str, Any] = {"produced_by": list(produced_by or []), "skills": {}}
@@ -328,7 +331,7 @@ def write_figures_file(path: str | Path, runs: Mapping[tuple[str, str], str | Pa
                **{k: str(meta[k]) for k in ("git_commit", "commit", "started", "start") if k in meta}}
         out["skills"].setdefault(f.name, {})[variant] = {
             "success_rate": float(f"{f.success_rate:.6g}"), "time_per_use_s": float(f"{f.time_per_use_s:.6g}"),
-            "trials": f.trials, "source": src}
+            "trials": f.trials, "compute_s": float(f"{f.compute_s:.6g}"), "source": src}
     Path(path).write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
     return out
 

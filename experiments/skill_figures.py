@@ -261,8 +261,7 @@ def figures_from_run(v: Variant, run: str | Path) -> dict:
                    "date": str(meta.get("ended") or meta.get("started"))},
     }
     if v.kind == "binpick":
-        m, mlo, mhi = mean_interval([float(r["motion_s"]) for r in rows])
-        entry["motion_s"] = _r(m)
+        entry["motion_s"] = _r(mean_interval([float(r["motion_s"]) for r in rows])[0])
     return entry
 
 
@@ -305,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variant", action="append", default=None, metavar="SKILL:VARIANT",
                     help="measure only these (repeatable); the other entries of --out are kept")
     ap.add_argument("--from-runs", nargs="*", default=None, metavar="SKILL:VARIANT=RUN_DIR",
-                    help="read finished run directories instead of running (the configs are still checked)")
+                    help="read finished run directories instead of running (their configs must be today's); writes only these variants")
     args = ap.parse_args(argv)
     if args.trials < 1:
         ap.error("--trials must be >= 1")
