@@ -99,7 +99,7 @@ class JobMissionSetup:
     phases: list[list[str]]
     max_time_s: float = 1800.0
     dt: float = 0.1
-    max_attempts: int = 10
+    max_attempts: int = 30
     max_recoveries: int = 3
     max_rounds: int = 200
     cbba_lambda: float = 0.95
@@ -148,8 +148,12 @@ def run_job_mission(setup: JobMissionSetup, method: str, seed: int, skill_calls:
     def can_do(i: int, job: JobSpec) -> str | None:
         return refusal(caps[i], byname[job.name])
 
+    def rate(i: int, skill: str) -> float:
+        f = caps[i].skill(skill)
+        return 0.0 if f is None else f.success_rate
+
     ex = JobExecutor(world, team, setup.job_specs, can_do=can_do, skill_calls=skill_calls, rng=rng,
-                     max_attempts=setup.max_attempts)
+                     max_attempts=setup.max_attempts, success_rate=rate)
     names = world.names
     todo = [j["name"] for j in setup.jobs]
     allocations, first_plan = [], None

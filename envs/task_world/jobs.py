@@ -16,14 +16,18 @@ job is over. For robot ``i`` a job becomes
   gate it turns to face the target, then ``skill`` legs: each attempt calls the skill at that
   moment — :data:`SkillCall` ``(robot, job, world, rng)`` gets the world as it is (the robot's
   actual pose) and returns a :class:`SkillOutcome` whose ``time_s`` the robot then spends
-  standing still; ``uses`` successes finish the job; ``max_attempts`` failed attempts in a row
-  make the robot give up (the job fails); an exception inside the skill is a failed attempt
-  with the exception's text as reason, never a crash of the mission;
-- *pick*: the same skill legs at the bin (one success per object);
+  standing still; ``uses`` successes finish the job; the robot gives a use up (the job fails)
+  after as many failed attempts in a row as its own measured success rate ``p`` makes unlikely
+  for a working skill: :func:`attempts_before_giving_up` (the least n with (1 − p)^n ≤ 0.1 %,
+  capped at ``max_attempts``); an exception inside the skill is a failed attempt with the
+  exception's text as reason, never a crash of the mission;
+- *pick*: the same skill legs beside the bin (one success per object; the robot stands off the
+  bin by its radius plus an object's, so it never parks on the objects another robot carries);
 - *carry*: when the gate opens the job's objects (``JobSpec.objects``, indices into the world's
   objects, inactive until then: they are in the bin or not yet found) become grippable and the
   robot fetches them one at a time to their zone around ``to`` (the mission kind's transport
-  legs); the job is done when they are all delivered.
+  legs, delivering at the zone's side nearest the pick-up point, so that robots parked in the
+  zone do not keep the next one out); the job is done when they are all delivered.
 
 A ``done`` leg closes every job. The executor records one row per job and robot (``rows``), a
 timeline per robot of segments labelled ``travel``, ``work`` (sweeping, carrying), ``skill``,
@@ -43,10 +47,28 @@ import numpy as np
 from shapely.geometry import Point
 from shapely.ops import nearest_points
 
+from envs.task_world.mission_objects import OBJECT_RADIUS
 from envs.task_world.team import Leg, Team
 from envs.task_world.world import TaskWorld
 
-__all__ = ["JobSpec", "SkillOutcome", "SkillCall", "JobExecutor", "LEG_LABELS"]
+__all__ = ["JobSpec", "SkillOutcome", "SkillCall", "JobExecutor", "LEG_LABELS", "attempts_before_giving_up",
+           "GIVE_UP_RISK"]
+
+#: a robot gives a skill use up once a run of failures this unlikely for its measured rate occurred
+GIVE_UP_RISK = 1e-3
+
+
+def attempts_before_giving_up(success_rate: float, cap: int, risk: float = GIVE_UP_RISK) -> int:
+    """Failed attempts in a row after which a robot whose skill succeeds with ``success_rate``
+    gives the use up: the least n with (1 − p)^n ≤ ``risk``, between 1 and ``cap``."""
+    p = float(success_rate)
+    if not 0.0 <= p <= 1.0:
+        raise ValueError(f"success_rate must be in [0, 1], got {success_rate!r}")
+    if p >= 1.0:
+        return 1
+    if p <= 0.0:
+        return int(cap)
+    return int(min(max(np.ceil(np.log(risk) / np.log(1.0 - p) - 1e-12), 1), cap))
 
 #: leg kind -> timeline label
 LEG_LABELS = {"go": "travel", "lane": "work", "mop": "work", "pick": "work", "carry": "work", "help": "work",
@@ -95,11 +117,14 @@ class JobExecutor:
 
     ``can_do(i, job)`` returns why robot i cannot do the job (None when it can): the truth about
     the robot, found out when it gets there. ``skill_calls``: skill name -> :data:`SkillCall`.
+    ``success_rate(i, skill)``: robot i's own measured rate, for its gives-up rule (None: give
+    up after ``max_attempts``).
     """
 
     def __init__(self, world: TaskWorld, team: Team, jobs: list[JobSpec], *,
                  can_do: Callable[[int, JobSpec], str | None], skill_calls: dict[str, SkillCall],
-                 rng: np.random.Generator, max_attempts: int = 10, round_: int = 0) -> None:
+                 rng: np.random.Generator, max_attempts: int = 10, round_: int = 0,
+                 success_rate: Callable[[int, str], float] | None = None) -> None:
         if int(max_attempts) < 1:
             raise ValueError(f"max_attempts must be >= 1, got {max_attempts!r}")
         self.world, self.team = world, team
@@ -108,6 +133,7 @@ class JobExecutor:
         self.skill_calls = dict(skill_calls)
         self.rng = rng
         self.max_attempts = int(max_attempts)
+        self.success_rate = success_rate
         self.round = round_
         self.status: dict[str, str] = {}          # name -> done | failed
         self.done_at: dict[str, float] = {}
@@ -154,19 +180,19 @@ class JobExecutor:
             if job.region.contains(Point(cur)):
                 return cur.copy()
             return np.asarray(nearest_points(job.region, Point(cur))[0].coords[0], float)
-        if job.kind != "inspect":
-            return at.copy()
-        # a view point view_m from the target, on the side the robot comes from (or the first
-        # direction, turning by 30 degrees, whose point is free for this robot)
+        # inspect: a view point view_m from the target; pick and carry: beside the bin or the
+        # pile, so that the robot does not stand on what it or another robot must reach; on the
+        # side the robot comes from (or the first direction, turning by 30 degrees, that is free)
+        stand = job.view_m if job.kind == "inspect" else float(self.world.radius[i]) + OBJECT_RADIUS + 0.35
         d = cur - at
         a0 = float(np.arctan2(d[1], d[0])) if np.linalg.norm(d) > 1e-9 else 0.0
         pl = self.team.planners[i]
         for k in range(12):
             a = a0 + (1 if k % 2 else -1) * ((k + 1) // 2) * np.pi / 6
-            p = at + job.view_m * np.array([np.cos(a), np.sin(a)])
+            p = at + stand * np.array([np.cos(a), np.sin(a)])
             if pl.free[pl.cell_of(p)] and not self.world.spec.in_obstacle(p, pl.clearance)[0]:
                 return p
-        return at + job.view_m * np.array([np.cos(a0), np.sin(a0)])
+        return at + stand * np.array([np.cos(a0), np.sin(a0)])
 
     # ------------------------------------------------------------------ job state
     def _held_elsewhere(self, name: str) -> bool:
@@ -230,6 +256,11 @@ class JobExecutor:
             for k in objs:
                 w.obj_active[k] = True
             extra = self.team.transport_legs(i, objs)
+            for x in extra:
+                if x.kind == "carry":             # deliver at the zone's near side, not its centre
+                    x0, y0, x1, y1 = w.obj_zone[x.obj]
+                    m = min(0.4, (x1 - x0) / 2, (y1 - y0) / 2)
+                    x.target = np.clip(job.at, [x0 + m, y0 + m], [x1 - m, y1 - m]).astype(float)
         for x in extra:
             x.job = job.name
         st.legs[1:1] = extra
@@ -269,8 +300,11 @@ class JobExecutor:
                 d["last_reason"] = out.reason
             if d["succ"] >= job.uses:
                 return True
-            if d["row_fails"] >= self.max_attempts:
-                self._fail(i, job, f"{job.skill} failed {self.max_attempts} attempts in a row"
+            limit = self.max_attempts
+            if self.success_rate is not None:
+                limit = attempts_before_giving_up(self.success_rate(i, job.skill), self.max_attempts)
+            if d["row_fails"] >= limit:
+                self._fail(i, job, f"{job.skill} failed {limit} attempts in a row"
                            + (f" (last: {d['last_reason']})" if d.get("last_reason") else ""), start=d.get("start"))
                 return True
         if leg.target is not None and not self._facing(i, leg.target):

@@ -193,7 +193,9 @@ class TeamMissionConfig(ExperimentConfig):
         None, description="job names per negotiation phase (default: by kind, survey/inspect/pick/carry)")
     methods: list[Literal["negotiation", "auction", "cbba", "centralized", "skills_ignored"]] = Field(
         default_factory=lambda: list(METHODS), description="allocation methods, each executed in the world")
-    max_attempts: int = Field(10, ge=1, le=10_000, description="failed attempts in a row before a robot gives a skill use up")
+    max_attempts: int = Field(
+        30, ge=1, le=10_000, description="cap on the failed attempts in a row before a robot gives a skill use up "
+                                         "(its own rule: (1 - success rate)^n <= 0.1 %)")
     max_recoveries: int = Field(3, ge=0, le=20, description="re-allocation rounds for failed jobs")
     max_rounds: int = Field(200, ge=1, le=100_000, description="offers per phase negotiation (CBBA: consensus rounds)")
     max_time_s: float = Field(1800.0, gt=0, le=86_400, description="mission time limit (and the negotiation's horizon), s")
@@ -238,15 +240,19 @@ class TeamMissionConfig(ExperimentConfig):
             if not (0 < p[0] < W and 0 < p[1] < H):
                 raise ValueError(f"{what} {name!r}: {p} lies outside the {W:g} x {H:g} m world")
         for j in self.jobs:
-            derived = self.terrain_at(j.at)
+            derived = self.job_terrain(j.at, j.to)
             if j.terrain is not None and j.terrain != derived:
-                raise ValueError(f"job {j.name!r} says terrain {j.terrain!r} but {j.at} lies on {derived!r} "
-                                 f"ground of the world (rough boxes: {self.world.rough})")
+                raise ValueError(f"job {j.name!r} says terrain {j.terrain!r} but {j.at}" + (f" -> {j.to}" if j.to else "")
+                                 + f" lies on {derived!r} ground of the world (rough boxes: {self.world.rough})")
         return self
 
     def terrain_at(self, xy) -> str:
         """'rough' when ``xy`` (m) lies in a rough box of the world, else 'flat'."""
         return "rough" if any(b[0] <= xy[0] <= b[2] and b[1] <= xy[1] <= b[3] for b in self.world.rough) else "flat"
+
+    def job_terrain(self, at, to=None) -> str:
+        """'rough' when a job's site or its drop point lies on rough ground, else 'flat'."""
+        return "rough" if "rough" in (self.terrain_at(at), self.terrain_at(to) if to else "flat") else "flat"
 
     def phase_list(self) -> list[list[str]]:
         if self.phases is not None:

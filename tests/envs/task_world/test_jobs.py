@@ -61,12 +61,12 @@ def test_skill_attempts_until_the_uses_succeed_and_time_is_their_sum():
 
 
 def test_a_skill_that_raises_is_a_failed_attempt_not_a_crash():
-    caps = [_cap("a", (2.0, 6.0), skills=("pose_estimation",))]
+    caps = [_cap("a", (2.0, 6.0), skills=("pose_estimation",), p=0.9)]
 
     def boom(i, job, world, rng):
         raise RuntimeError("camera unplugged")
 
-    setup = _setup([_job("look", "inspect", (12.0, 6.0), uses=2)], caps, max_attempts=3, max_recoveries=0)
+    setup = _setup([_job("look", "inspect", (12.0, 6.0), uses=2)], caps, max_recoveries=0)
     res = run_job_mission(setup, "negotiation", 0, {"pose_estimation": boom})
     (row,) = res.rows
     assert not row["ok"] and row["attempts"] == 3
@@ -100,7 +100,7 @@ def test_a_carry_waits_for_its_pick_and_delivers_every_object_to_its_zone():
 
 
 def test_a_skipped_prerequisite_makes_its_dependants_skip():
-    caps = [_cap("a", (2.0, 6.0), skills=("bin_picking",))]
+    caps = [_cap("a", (2.0, 6.0), skills=("bin_picking",), p=0.9)]
     jobs = [_job("pick", "pick", (10.0, 6.0), uses=1),
             _job("carry", "carry", (10.0, 6.0), to=[3.0, 9.0], uses=1, mass=1.0, after=["pick"])]
     setup = _setup(jobs, caps, max_attempts=2, max_recoveries=0)
@@ -108,6 +108,19 @@ def test_a_skipped_prerequisite_makes_its_dependants_skip():
     reasons = {r["job"]: r["reason"] for r in res.rows}
     assert reasons["carry"] == "prerequisite not done: pick"
     assert reasons["pick"].startswith("bin_picking failed 2 attempts in a row")
+
+
+def test_a_robot_gives_up_after_a_run_of_failures_its_own_rate_makes_unlikely():
+    from envs.task_world.jobs import attempts_before_giving_up
+    for p in (0.05, 0.325, 0.46, 0.76, 0.9, 0.99):
+        n = 1
+        while (1 - p) ** n > 1e-3:                    # direct loop: the least n with (1-p)^n <= 0.1 %
+            n += 1
+        assert attempts_before_giving_up(p, 1000) == n
+    assert attempts_before_giving_up(0.325, 10) == 10 and attempts_before_giving_up(1.0, 10) == 1
+    assert attempts_before_giving_up(0.0, 7) == 7
+    with pytest.raises(ValueError, match="success_rate must be in"):
+        attempts_before_giving_up(1.5, 10)
 
 
 # --------------------------------------------------------------------------- terrain
