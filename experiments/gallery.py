@@ -2,7 +2,7 @@
 
 ``python -m experiments.gallery [NAME ...] [--dest docs/gallery]`` (or ``make gallery``) runs
 each named bundled config (default: all) with its own seeds into a temporary directory and
-copies ``plots/*.png`` to ``DEST/<config>__<figure>.png`` (the run directory's name, which
+copies ``plots/*.png`` (and any ``*.gif`` a config asks for) to ``DEST/<config>__<figure>`` (the run directory's name, which
 holds a timestamp, is taken out of figure names so that a rerun replaces the same files).
 """
 
@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in names:
             src, kind, cfg = load(name)
             path = runner.start(kind, cfg, src.name, out_root=Path(tmp))
-            for png in sorted((path / "plots").glob("*.png")):
+            for png in sorted([*(path / "plots").glob("*.png"), *(path / "plots").glob("*.gif")]):
                 figure = png.name.replace(f"{path.name}_", "").replace(f"_{path.name}", "")
                 target = args.dest / f"{name}__{figure}"
                 shutil.copyfile(png, target)
