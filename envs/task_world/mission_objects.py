@@ -42,6 +42,20 @@ def _as_points(a, name: str, cols: int) -> np.ndarray:
     return arr.reshape(-1, cols)
 
 
+def _polygons(rings, what: str) -> tuple:
+    """Validated simple polygons (each ``(K, 2)`` vertices, m)."""
+    out = []
+    for k, o in enumerate(rings):
+        v = np.asarray(o, dtype=float)
+        if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
+            raise ValueError(f"map {what} {k} must be >= 3 finite [x, y] vertices")
+        p = Polygon(v)
+        if not p.is_valid or p.area <= 0:
+            raise ValueError(f"map {what} {k} is not a simple polygon: {shapely.is_valid_reason(p)}")
+        out.append(v)
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class MapSpec:
     """A bounded 2-D map. Units m (and kg for object masses).
@@ -70,16 +84,7 @@ class MapSpec:
             object.__setattr__(self, f, v)
         if self.cell > min(self.width, self.height) / 2:
             raise ValueError(f"map cell {self.cell} m is too coarse for a {self.width} x {self.height} m map")
-        polys = []
-        for k, o in enumerate(self.obstacles):
-            v = np.asarray(o, dtype=float)
-            if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
-                raise ValueError(f"map obstacle {k} must be >= 3 finite [x, y] vertices")
-            p = Polygon(v)
-            if not p.is_valid or p.area <= 0:
-                raise ValueError(f"map obstacle {k} is not a simple polygon: {shapely.is_valid_reason(p)}")
-            polys.append(v)
-        object.__setattr__(self, "obstacles", tuple(polys))
+        object.__setattr__(self, "obstacles", _polygons(self.obstacles, "obstacle"))
         object.__setattr__(self, "victims", _as_points(self.victims, "victims", 2))
         objs = _as_points(self.objects, "objects", 3)
         if np.any(objs[:, 2] <= 0):
@@ -89,16 +94,7 @@ class MapSpec:
         if len(dz) != 4 or not (dz[0] < dz[2] and dz[1] < dz[3]):
             raise ValueError(f"map drop_zone must be [x0, y0, x1, y1] with x0 < x1, y0 < y1, got {self.drop_zone!r}")
         object.__setattr__(self, "drop_zone", dz)
-        rough = []
-        for k, o in enumerate(self.rough):
-            v = np.asarray(o, dtype=float)
-            if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
-                raise ValueError(f"map rough region {k} must be >= 3 finite [x, y] vertices")
-            p = Polygon(v)
-            if not p.is_valid or p.area <= 0:
-                raise ValueError(f"map rough region {k} is not a simple polygon: {shapely.is_valid_reason(p)}")
-            rough.append(v)
-        object.__setattr__(self, "rough", tuple(rough))
+        object.__setattr__(self, "rough", _polygons(self.rough, "rough region"))
         zones = _as_points(self.object_zones, "object_zones", 4)
         if len(zones) and len(zones) != len(objs):
             raise ValueError(f"map object_zones must give one box per object ({len(objs)}), got {len(zones)}")

@@ -1,8 +1,9 @@
 """Headless rendering of a :class:`~envs.task_world.world.TaskWorld` to RGB frames, and GIFs.
 
-Drawn with PIL (no display needed): covered cells light green, obstacles grey, the drop zone
-yellow, victims red (green once found), objects brown (large = heavier than the lightest
-robot's payload), robots as coloured discs with a heading tick and their range rays.
+Drawn with PIL (no display needed): covered cells light green, rough terrain tan, obstacles
+grey, the drop zone (and objects' own delivery zones) yellow, victims red (green once found),
+objects brown (large = heavier than the lightest robot's payload; objects not yet released are
+not drawn), robots as coloured discs with a heading tick and their range rays.
 """
 
 from __future__ import annotations
@@ -33,8 +34,11 @@ def render_frame(world, px_per_m: float = 12.0, rays: bool = True) -> np.ndarray
     def P(xy):
         return (float(xy[0] * px_per_m), float(H - xy[1] * px_per_m))
 
-    x0, y0, x1, y1 = spec.drop_zone
-    d.rectangle([P((x0, y1)), P((x1, y0))], outline=(200, 170, 0), fill=(255, 240, 150))
+    for o in spec.rough:
+        d.polygon([P(v) for v in o], fill=(222, 196, 150), outline=(160, 110, 60))
+    zones = {tuple(z) for z in world.obj_zone} if len(spec.object_zones) else {tuple(spec.drop_zone)}
+    for x0, y0, x1, y1 in sorted(zones):
+        d.rectangle([P((x0, y1)), P((x1, y0))], outline=(200, 170, 0), fill=(255, 240, 150))
     for o in spec.obstacles:
         d.polygon([P(v) for v in o], fill=(110, 110, 110))
     for k, v in enumerate(world.victims):
@@ -43,7 +47,7 @@ def render_frame(world, px_per_m: float = 12.0, rays: bool = True) -> np.ndarray
         d.ellipse([x - 4, y - 4, x + 4, y + 4], fill=c)
     light = float(np.min(world.payload))
     for k, p in enumerate(world.obj_pos):
-        if world.delivered[k]:
+        if world.delivered[k] or not world.obj_active[k]:
             continue
         r = (0.45 if world.obj_mass[k] > light else 0.3) * px_per_m
         x, y = P(p)

@@ -212,3 +212,14 @@ def test_centralized_finds_the_least_makespan_by_brute_force():
 def test_unknown_method_is_refused_with_the_allowed_ones():
     with pytest.raises(ValueError, match="allowed: negotiation, auction, cbba, centralized"):
         allocate_jobs("lottery", [], [], [], [], rng=np.random.default_rng(0))
+
+
+def test_bad_terrain_and_zones_are_refused_with_what_is_allowed():
+    with pytest.raises(ValueError, match="rough region 0 must be >= 3 finite"):
+        MapSpec(rough=([[0, 0], [1, 1]],))
+    with pytest.raises(ValueError, match="one box per object"):
+        MapSpec(objects=[[1, 1, 1.0], [2, 2, 1.0]], object_zones=[[0, 0, 1, 1]])
+    with pytest.raises(ValueError, match="x0 < x1"):
+        MapSpec(objects=[[1, 1, 1.0]], object_zones=[[2, 0, 1, 1]])
+    with pytest.raises(ValueError, match="rough_factor must be >= 1"):
+        GridPlanner(MapSpec(), 0.4, rough_factor=0.5)
