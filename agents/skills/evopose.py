@@ -51,6 +51,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from agents.skills.evopose_problem import (
+    MIN_IMAGE_POINTS,
     Z_MIN,
     PoseProblem,
     fitness_eq11,
@@ -301,12 +302,13 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
     correspondence, may hold false positives and miss points), ``K`` (3, 3). ``budget``:
     fitness evaluations (default ``config.budget``); ``bounds``: (6, 2) search box (default
     :func:`default_bounds`). Raises ``ValueError`` for degenerate models, empty or NaN images,
-    bad intrinsics and impossible bounds or budgets.
+    fewer than :data:`~agents.skills.evopose_problem.MIN_IMAGE_POINTS` image points, bad
+    (or singular) intrinsics and impossible bounds or budgets.
     """
     t0 = time.perf_counter()
     cfg = config or EvoPoseConfig()
     model = validate_model_points(model_points)
-    image = validate_image_points(image_points)
+    image = validate_image_points(image_points, MIN_IMAGE_POINTS)
     K = validate_intrinsics(K)
     budget = cfg.budget if budget is None else budget
     if not isinstance(budget, (int, np.integer)) or budget < 2 * cfg.pop_size + 1:
@@ -417,7 +419,7 @@ class PoseTracker:
         """Estimate the pose in the next frame's ``image_points`` (P, 2) px."""
         t0 = time.perf_counter()
         cfg = self.config
-        image = validate_image_points(image_points)
+        image = validate_image_points(image_points, MIN_IMAGE_POINTS)
         b = self._bounds(image)
         per = _periodic_for(b)
         lost = self.last is None or self.last.low_confidence

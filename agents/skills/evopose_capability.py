@@ -69,7 +69,7 @@ def measure_pose_capability(model: str = "cube", *, trials: int = 10, seed: int 
     ``distance`` is the depth range in model sizes; the camera is 640 x 480 px.
     """
     from agents.skills.evopose import EvoPoseConfig, estimate_pose
-    from agents.skills.evopose_problem import make_intrinsics
+    from agents.skills.evopose_problem import MIN_IMAGE_POINTS, make_intrinsics
     from agents.skills.evopose_scenes import (make_model, random_pose, rotation_error_deg,
                                               symmetry_rotations, synthesize_image)
 
@@ -85,7 +85,7 @@ def measure_pose_capability(model: str = "cube", *, trials: int = 10, seed: int 
         R, t = random_pose(rng, K, (distance[0] * m.size, distance[1] * m.size))
         sc = synthesize_image(m, R, t, K, rng, noise_px=noise_px, missing_rate=missing_rate,
                               false_positive_rate=false_positive_rate)
-        if len(sc.image_points) == 0:
+        if len(sc.image_points) < MIN_IMAGE_POINTS:  # no pose to find
             walls.append(0.0)
             evals.append(0)
             continue

@@ -38,6 +38,7 @@ import numpy as np
 
 __all__ = [
     "BEHIND_PX",
+    "MIN_IMAGE_POINTS",
     "PoseProblem",
     "annealed_tau",
     "chromosome_from_pose",
@@ -59,6 +60,9 @@ __all__ = [
 BEHIND_PX = 1.0e4
 #: Smallest depth (m) a model point may have to be projected.
 Z_MIN = 1.0e-3
+#: Fewest image points a pose can be estimated from: fewer than 3 points leave a continuum of
+#: poses that fit them exactly (with 3, P3P has finitely many).
+MIN_IMAGE_POINTS = 3
 
 
 # ----------------------------------------------------------------------------- validation
@@ -80,12 +84,17 @@ def validate_intrinsics(K) -> np.ndarray:
         raise ValueError(f"K focal lengths must be > 0, got fx={k[0, 0]}, fy={k[1, 1]}")
     if not np.allclose(k[2], [0.0, 0.0, 1.0]):
         raise ValueError(f"K bottom row must be [0, 0, 1], got {k[2].tolist()}")
+    cond = np.linalg.cond(k)
+    if not np.isfinite(cond) or cond > 1e12:
+        raise ValueError(f"K is singular or nearly so (condition number {cond:.3g}): pixels cannot "
+                         "be mapped back to rays")
     return k
 
 
 def validate_model_points(model_points) -> np.ndarray:
-    """Model points as a float (M, 3) array; refuses fewer than 3 points, NaN/inf and
-    collinear (or coincident) point sets, which do not fix a pose."""
+    """Model points as a float (M, 3) array; refuses fewer than 3 points, NaN/inf, two points
+    at the same place (closer than 1e-9 of the model's size: a corner listed twice makes the
+    nearest-point fitness count it twice) and collinear point sets, which do not fix a pose."""
     try:
         m = np.asarray(model_points, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -101,11 +110,18 @@ def validate_model_points(model_points) -> np.ndarray:
     if sv[0] <= 1e-12 or sv[1] <= 1e-9 * sv[0]:
         raise ValueError("model_points are collinear (or all coincident): a pose about their "
                          "line is undetermined; give at least 3 non-collinear points")
+    d = np.sqrt(((m[:, None, :] - m[None, :, :]) ** 2).sum(-1))
+    d[np.diag_indices(len(m))] = np.inf
+    if d.min() <= 1e-9 * sv[0]:
+        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        raise ValueError(f"model_points has coincident points (rows {min(i, j)} and {max(i, j)} "
+                         f"at {m[i].tolist()}): give each corner once")
     return m
 
 
-def validate_image_points(image_points) -> np.ndarray:
-    """Image points as a float (P, 2) array in pixels; refuses an empty image and NaN/inf."""
+def validate_image_points(image_points, min_points: int = 1) -> np.ndarray:
+    """Image points as a float (P, 2) array in pixels; refuses an empty image, fewer than
+    ``min_points`` points (a pose solve asks for :data:`MIN_IMAGE_POINTS`) and NaN/inf."""
     try:
         p = np.asarray(image_points, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -119,6 +135,9 @@ def validate_image_points(image_points) -> np.ndarray:
     if not np.all(np.isfinite(p)):
         bad = int(np.argwhere(~np.all(np.isfinite(p), axis=1))[0, 0])
         raise ValueError(f"image_points contains NaN or inf (row {bad}: {p[bad].tolist()})")
+    if p.shape[0] < min_points:
+        raise ValueError(f"image_points has {p.shape[0]} points, fewer than the {min_points} a pose "
+                         "needs: fewer points leave a continuum of poses that fit them exactly")
     return p
 
 

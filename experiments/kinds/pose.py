@@ -40,7 +40,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from agents.skills.evopose import EvoPoseConfig, PoseTracker, estimate_pose
-from agents.skills.evopose_problem import make_intrinsics, rotation_matrices
+from agents.skills.evopose_problem import MIN_IMAGE_POINTS, make_intrinsics, rotation_matrices
 from agents.skills.evopose_scenes import (
     make_model,
     random_pose,
@@ -182,7 +182,7 @@ def _static(cfg: PoseConfig, rng, log, K, size) -> tuple[dict, dict]:
                 if method in skipped:
                     continue
                 w0 = timer()
-                if len(sc.image_points) == 0:
+                if len(sc.image_points) < MIN_IMAGE_POINTS:
                     res = None
                 elif method == "evopose":
                     res = estimate_pose(model.points, sc.image_points, K, seed=solve_seed, config=ecfg)
@@ -259,13 +259,13 @@ def _tracking(cfg: PoseConfig, rng, log, K, size) -> dict:
             rows, lost, reacq = [], 0, 0
             for k, (R, t, img) in enumerate(frames):
                 w0 = timer()
-                if len(img) == 0:
+                if len(img) < MIN_IMAGE_POINTS:
                     res = None
                 else:
                     res = tr.update(img)
                 wall = timer() - w0
                 if res is None:
-                    re, te, ok, ev, conf, flags = 180.0, 1.0, False, 0, 0.0, ("empty_image",)
+                    re, te, ok, ev, conf, flags = 180.0, 1.0, False, 0, 0.0, ("too_few_points",)
                 else:
                     (re, te, ok), ev, conf, flags = _errors(res, R, t, syms), res.evaluations, res.confidence, res.flags
                 is_lost = (not ok) or "low_confidence" in flags

@@ -28,6 +28,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from agents.skills.evopose import EvoPoseConfig, PoseTracker
+from agents.skills.evopose_problem import MIN_IMAGE_POINTS
 from agents.skills.evopose_problem import make_intrinsics
 from agents.skills.evopose_scenes import make_model, rotation_error_deg, symmetry_rotations
 from experiments.kinds._pose_methods import MissingPeer, solve_cma, solve_pnp_known
@@ -189,7 +190,7 @@ def _fly(cfg: SatelliteConfig, method: str, seed: int, log) -> dict:
                 shadow_drop=cam.shadow_drop, glints=cam.glints)
             w0t = timer()
             res = None
-            if len(pts):
+            if len(pts) >= MIN_IMAGE_POINTS:  # fewer points fix no pose: a lost frame
                 if tracker is not None:
                     res = tracker.update(pts)
                 elif method == "solvepnp_known_correspondences":

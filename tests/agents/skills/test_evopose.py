@@ -165,3 +165,41 @@ def test_translation_encoding_still_solves_the_softposit_cube():
     assert res.rms_px < 1.0 and res.inliers == 7
     with pytest.raises(ValueError, match="encoding"):
         EvoPoseConfig(encoding="polar")
+
+
+# --------------------------------------------------------------- bad input names its argument
+def test_fewer_image_points_than_a_pose_needs_refused():
+    with pytest.raises(ValueError, match=r"image_points has 2 points, fewer than the 3"):
+        estimate_pose(CUBE.points, np.array([[10.0, 20.0], [30.0, 40.0]]), K1500)
+    tracker = PoseTracker(CUBE.points, K1500)
+    with pytest.raises(ValueError, match="image_points has 1 points"):
+        tracker.update(np.array([[10.0, 20.0]]))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_pixels_refused(bad):
+    image = _softposit_image().image_points.copy()
+    image[2, 1] = bad
+    with pytest.raises(ValueError, match=r"image_points contains NaN or inf \(row 2"):
+        estimate_pose(CUBE.points, image, K1500)
+    with pytest.raises(ValueError, match="image_points contains NaN or inf"):
+        PoseTracker(CUBE.points, K1500).update(image)
+
+
+def test_model_with_coincident_points_refused():
+    model = np.vstack([CUBE.points, CUBE.points[3]])
+    with pytest.raises(ValueError, match=r"model_points has coincident points \(rows 3 and 8"):
+        estimate_pose(model, _softposit_image().image_points, K1500)
+    with pytest.raises(ValueError, match="model_points has coincident points"):
+        PoseTracker(model, K1500)
+
+
+@pytest.mark.parametrize("K", [
+    np.array([[1e-300, 0, 320], [0, 800.0, 240], [0, 0, 1]]),
+    np.array([[800.0, 1e20, 320], [0, 800.0, 240], [0, 0, 1]]),
+])
+def test_singular_intrinsics_refused(K):
+    with pytest.raises(ValueError, match="K is singular"):
+        estimate_pose(CUBE.points, _softposit_image().image_points, K)
+    with pytest.raises(ValueError, match="K is singular"):
+        PoseTracker(CUBE.points, K)
