@@ -84,7 +84,16 @@ class EvoPoseConfig:
     ``frame_tau_start``: at the start of a tracking frame (``None``: as ``tau_start``; a
     threshold below the frame-to-frame motion in pixels hides the new optimum); ``frame_min_step``: floor of the
     mutation step in tracking frames (fraction of each gene's range); ``inlier_px``: match radius for
-    confidence and polish."""
+    confidence and polish. ``cover_rotations``: the most rotations of the global stage's SO(3)
+    cover (:mod:`agents.skills.evopose_cover`; 0: no cover, the EA alone from a random
+    population); the cover gets at most ``cover_share`` of the budget (5 evaluations a
+    rotation), its ``cover_keep`` best distinct candidates are refined by ``refine_steps``
+    Levenberg-Marquardt steps and seed the EA, which gets the rest of the budget. The cover runs
+    when the default search box and the image encoding are used and the budget buys at least
+    200 rotations. ``visible_only``: the robust fitness' model-to-image term counts only the
+    model points facing the camera (see :func:`agents.skills.evopose_problem.hull_visibility`).
+    Both are off by default for now: see :mod:`agents.skills.evopose_cover` for what they
+    measured and what still fails."""
 
     pop_size: int = 50
     budget: int = 15000
@@ -104,6 +113,11 @@ class EvoPoseConfig:
     polish: bool = True
     min_confidence: float = 0.5
     backend: str = "numpy"
+    cover_rotations: int = 0
+    visible_only: bool = False
+    cover_share: float = 0.5
+    cover_keep: int = 30
+    refine_steps: int = 12
     ea: TrackingEAConfig = field(default_factory=lambda: TrackingEAConfig(pop_size=100))
     # EA settings chosen on the SoftPOSIT cube (12 seeds, 15000 evaluations): BLX alpha 0.5-0.7
     # with a mutation step of 0.3 x the population spread solved 12/12 with eq. (11); alpha 0.1
@@ -134,6 +148,11 @@ class EvoPoseConfig:
             raise ValueError(f"encoding must be 'image' or 'translation', got {self.encoding!r}")
         if self.starts < 1:
             raise ValueError(f"starts must be >= 1, got {self.starts}")
+        if self.cover_rotations < 0 or self.cover_keep < 1 or self.refine_steps < 1:
+            raise ValueError("need cover_rotations >= 0, cover_keep >= 1 and refine_steps >= 1, got "
+                             f"{self.cover_rotations}, {self.cover_keep}, {self.refine_steps}")
+        if not 0 < self.cover_share < 1:
+            raise ValueError(f"cover_share must be in (0, 1), got {self.cover_share}")
         if not 0 <= self.min_confidence <= 1:
             raise ValueError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
 
@@ -290,7 +309,7 @@ def _tau_start(cfg: EvoPoseConfig, image: np.ndarray) -> float:
 
 def _problem(model, image, K, cfg: EvoPoseConfig, tau_start: float) -> PoseProblem:
     return PoseProblem(model, image, K, robust=cfg.robust, tau_start=tau_start, tau_end=cfg.tau_end,
-                       w_model=cfg.w_model, backend=cfg.backend)
+                       w_model=cfg.w_model, backend=cfg.backend, visible_only=cfg.visible_only)
 
 
 # -------------------------------------------------------------------------------- static
@@ -320,6 +339,13 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
     to_s = None
     if cfg.encoding == "image" and bounds is None:
         b, to_s = _image_encoding(image, K, b)
+    n_rot = min(cfg.cover_rotations, int(cfg.cover_share * budget) // _COVER_EVALS)
+    # the refinement costs at most 11 evaluations a candidate and step (7 for the Jacobian, up
+    # to 4 damped tries); the budget is never exceeded
+    keep = min(cfg.cover_keep, (budget - n_rot * _COVER_EVALS - 1) // (11 * cfg.refine_steps + 1))
+    if bounds is None and cfg.encoding == "image" and n_rot >= 200 and keep >= 5:
+        return _solve_with_cover(model, image, K, replace(cfg, cover_keep=int(keep)), int(budget),
+                                 n_rot, b, to_s, rng, t0)
     probs = [prob]
     if cfg.alternate and cfg.robust:  # odd starts search equation (11) itself
         probs.append(_problem(model, image, K, replace(cfg, robust=False), _tau_start(cfg, image)))
@@ -346,6 +372,57 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
         k += 1
         if not (cfg.restart_on_collapse and ea.collapsed) and k >= starts:
             break
+    res = _finish(best_s, model, image, K, cfg, evals, t0)
+    res.generations = int(gens)
+    return res
+
+
+_COVER_ICP = 4
+_COVER_EVALS = _COVER_ICP + 1  # ICP iterations and the scoring, per cover rotation
+
+
+def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: int, g, to_s, rng,
+                      t0: float) -> PoseResult:
+    """Cover of SO(3) -> the best distinct candidates refined -> the EA seeded with them (see
+    :mod:`agents.skills.evopose_cover`); the EA is skipped when too little budget is left."""
+    from agents.skills.evopose_cover import cover_candidates, distinct, refine_batch
+    from agents.skills.evopose_problem import robust_fitness
+
+    cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP)
+    ext = float(np.linalg.norm(image.max(axis=0) - image.min(axis=0)))
+    tau = max(0.1 * ext, cfg.tau_end)
+    fc = robust_fitness(cand, model, image, K, tau, cfg.w_model, cfg.visible_only)
+    evals += n_rot
+    keep = distinct(cand, fc, cfg.cover_keep)
+    X, e = refine_batch(cand[keep], model, image, K, np.geomspace(tau, cfg.tau_end, cfg.refine_steps))
+    evals += e
+    prob = _problem(model, image, K, cfg, max(3.0 * cfg.tau_end, cfg.tau_end))
+    f = prob.evaluate(X, 1.0)
+    evals += len(X)
+    best_s, best_f = X[int(np.argmin(f))].copy(), float(f.min())
+    left = budget - evals - 1
+    gens = 0
+    if left >= 2 * cfg.pop_size:
+        # the EA starts from the refined candidates (best first) in the image genotype, the box
+        # widened to hold them
+        X = X[np.argsort(f, kind="stable")]
+        g = g.copy()
+        uv = X[:, :3] @ K.T
+        G = np.column_stack([uv[:, :2] / uv[:, 2:3], np.log(np.maximum(X[:, 2], Z_MIN)), X[:, 3:]])
+        g[:3, 0] = np.minimum(g[:3, 0], G[:, :3].min(axis=0))
+        g[:3, 1] = np.maximum(g[:3, 1], G[:, :3].max(axis=0))
+        n_j = max(0, min(cfg.pop_size - len(G), len(G)))
+        G = np.vstack([G, G[:n_j] + rng.standard_normal((n_j, 6)) * 0.01 * (g[:, 1] - g[:, 0])])
+        ea = TrackingEA(g, rng, cfg.ea_config(), Techniques.none(), periodic=_periodic_for(g))
+        ea.restart(init=G[: cfg.pop_size])
+        ea.run(lambda x, p: prob.evaluate(to_s(x), p), left // cfg.pop_size - 1)
+        evals += ea.evaluations
+        gens = ea.evaluations // cfg.pop_size - 1
+        x = to_s(ea.best_x[None])
+        fx = float(prob.evaluate(x, 1.0)[0])
+        evals += 1
+        if fx < best_f:
+            best_s, best_f = x[0].copy(), fx
     res = _finish(best_s, model, image, K, cfg, evals, t0)
     res.generations = int(gens)
     return res

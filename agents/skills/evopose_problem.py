@@ -44,6 +44,7 @@ __all__ = [
     "chromosome_from_pose",
     "fitness_eq11",
     "fitness_eq11_torch",
+    "hull_visibility",
     "make_intrinsics",
     "nearest_distances",
     "pose_from_chromosome",
@@ -234,18 +235,57 @@ def fitness_eq11(pop, model_points, image_points, K) -> np.ndarray:
     return d_img.sum(axis=1)
 
 
-def robust_fitness(pop, model_points, image_points, K, tau: float, w_model: float = 1.0) -> np.ndarray:
+_HULLS: dict = {}
+
+
+def hull_visibility(pop, model_points) -> np.ndarray:
+    """Which model points face the camera at each chromosome, (N, M) bool: a point is seen when
+    one of the model's convex-hull facets that hold it faces the camera (self-occlusion of a
+    convex object; all points of a flat or degenerate model count as seen)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    m = np.asarray(model_points, dtype=float)
+    key = m.tobytes()
+    if key not in _HULLS:
+        try:
+            h = ConvexHull(m)
+            inc = np.zeros((len(h.simplices), len(m)), dtype=bool)
+            inc[np.repeat(np.arange(len(h.simplices)), 3), h.simplices.ravel()] = True
+            _HULLS[key] = (h.equations[:, :3].copy(), m[h.simplices].mean(axis=1), inc)
+        except (QhullError, ValueError):
+            _HULLS[key] = None
+        if len(_HULLS) > 64:
+            _HULLS.pop(next(iter(_HULLS)))
+    hull = _HULLS[key]
+    pop = np.atleast_2d(np.asarray(pop, dtype=float))
+    if hull is None:
+        return np.ones((len(pop), len(m)), dtype=bool)
+    normals, centres, inc = hull
+    R = rotation_matrices(pop[:, 3:6])
+    n_c = np.einsum("nij,fj->nfi", R, normals)
+    c_c = np.einsum("nij,fj->nfi", R, centres) + pop[:, None, :3]
+    facing = (n_c * c_c).sum(-1) < 0.0  # (N, F)
+    return (facing.astype(np.int32) @ inc.astype(np.int32)) > 0
+
+
+def robust_fitness(pop, model_points, image_points, K, tau: float, w_model: float = 1.0,
+                   visible_only: bool = False) -> np.ndarray:
     """Robust variant of (11): ``sum_i min(d_i, tau) + w_model * sum_j min(e_j, tau)`` (px).
 
     ``d_i`` is image point i's nearest projected model point distance, ``e_j`` model point j's
     nearest image point distance (the model-to-image direction); ``tau > 0`` truncates both.
+    ``visible_only``: the model-to-image sum runs over the points that face the camera
+    (:func:`hull_visibility`) only, so a pose is not charged for the corners it hides.
     """
     if not tau > 0:
         raise ValueError(f"tau must be > 0 px, got {tau}")
     d_img, d_mod = nearest_distances(pop, model_points, image_points, K)
     f = np.minimum(d_img, tau).sum(axis=1)
     if w_model:
-        f = f + w_model * np.minimum(d_mod, tau).sum(axis=1)
+        e = np.minimum(d_mod, tau)
+        if visible_only:
+            e = np.where(hull_visibility(pop, model_points), e, 0.0)
+        f = f + w_model * e.sum(axis=1)
     return f
 
 
@@ -316,6 +356,7 @@ class PoseProblem:
     tau_end: float = 4.0
     w_model: float = 1.0
     backend: str = "numpy"
+    visible_only: bool = False
 
     def __post_init__(self) -> None:
         self.model_points = validate_model_points(self.model_points)
@@ -337,7 +378,8 @@ class PoseProblem:
         if self.backend == "torch":
             return fitness_eq11_torch(pop, self.model_points, self.image_points, self.K,
                                       tau=tau, w_model=self.w_model)
-        return robust_fitness(pop, self.model_points, self.image_points, self.K, tau, self.w_model)
+        return robust_fitness(pop, self.model_points, self.image_points, self.K, tau, self.w_model,
+                              self.visible_only)
 
     def eq11(self, pop) -> np.ndarray:
         """Equation (11) for each row of ``pop`` (px)."""

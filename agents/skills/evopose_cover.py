@@ -1,0 +1,181 @@
+"""EvoPose's global stage: a uniform cover of SO(3), a translation solved per rotation, and a
+batched local refinement of the best distinct candidates, which then seed the EA.
+
+Why (measured on the 108 ``pose_grid`` scenes of seed 0, 10 000 evaluations, this 2-core
+machine): the failures of the plain EA were not 180-degree flips but search failures — of the
+223 failed solves on all 324 ``pose_grid`` scenes, 184 ended at a pose whose robust fitness
+was *worse* than the truth's (rotation error 30-90 degrees for 148 of them), i.e. the EA never
+reached the right basin. Seeding the EA with the 25 best cover rotations (translation from the
+cover) did not help (11 %: a rotation 5-10 degrees off with a rough translation scores worse
+than many wrong poses, and the EA drifts away from it); refining the 30 best distinct cover
+candidates by Levenberg-Marquardt on truncated nearest-neighbour pairs first did (51 %), and an
+EA seeded with the refined candidates added 2 points (53 %, against 31 % for the plain EA on
+the same scenes). Counting the model-to-image term only over the corners facing the camera
+(``visible_only``: the truth hides corners, and the robust fitness charged it for them) raised
+the covered search to 56 % (cube 78 %, satellite 61 %, bar 28 %; 64 % of the scenes
+solvePnP with true correspondences solves, 67 % of the clean ones; median 0.07 s a solve).
+
+Not yet the default (``EvoPoseConfig.cover_rotations = 0``): of the 48 failures left on those
+scenes, 21 end at a pose that scores *better* than the truth (a fitness problem, mostly the
+thin bar at 2 px noise), and on the noisy cube of
+``tests/agents/skills/test_evopose.py::test_noisy_image_with_missing_and_false_points_still_solved``
+the covered search finds a pose 44 degrees off whose robust fitness (36.0 px) beats the truth's
+(41.7 px), where the plain EA stops near the truth. The fitness, not the search, is the next
+thing to fix.
+
+- :func:`so3_cover` ``(n)``: ``n`` rotations spread uniformly over SO(3), a super-Fibonacci
+  spiral (Alexa, CVPR 2022) — deterministic, no clustering at the poles as Euler grids have.
+- :func:`cover_candidates`: for each rotation, the weak-perspective translation (image
+  position of the object origin and scale ``f / Tz``) fitted by a few iterations of trimmed
+  2-D ICP in closed form (both directions, truncation shrinking from half the image points'
+  extent), vectorised over all rotations; one iteration costs about one fitness evaluation per
+  rotation.
+- :func:`distinct` keeps the best candidates at least ``min_deg`` apart in rotation.
+- :func:`refine_batch`: Levenberg-Marquardt on all kept candidates at once, minimising
+  ``sum min(d, tau)^2`` over image-to-model and model-to-image nearest pairs with ``tau``
+  annealed to the fitness' final threshold; Jacobians by forward differences (7 projections a
+  step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from agents.skills.evopose_problem import nearest_distances, project, rotation_matrices, wrap_angles
+
+__all__ = ["cover_candidates", "distinct", "refine_batch", "so3_cover"]
+
+_PHI = np.sqrt(2.0)
+_PSI = 1.533751168755204288118041
+
+
+def so3_cover(n: int) -> np.ndarray:
+    """``n`` rotation matrices (n, 3, 3) spread uniformly over SO(3) (super-Fibonacci spiral)."""
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    s = np.arange(n) + 0.5
+    r, R = np.sqrt(s / n), np.sqrt(1.0 - s / n)
+    a, b = 2 * np.pi * s / _PHI, 2 * np.pi * s / _PSI
+    q = np.column_stack([r * np.sin(a), r * np.cos(a), R * np.sin(b), R * np.cos(b)])
+    return Rotation.from_quat(q).as_matrix()
+
+
+def cover_candidates(model, image, K, n_rot: int, iters: int = 4) -> tuple[np.ndarray, int]:
+    """Chromosomes (n_rot, 6) — each cover rotation with its fitted translation — and the
+    evaluations spent (``n_rot * iters``)."""
+    Rm = so3_cover(n_rot)
+    Y = np.einsum("nij,mj->nmi", Rm, model)[..., :2]  # rotated model, metres, (N, M, 2)
+    f = 0.5 * (K[0, 0] + K[1, 1])
+    c0 = np.median(image, axis=0)
+    ext_img = np.median(np.linalg.norm(image - c0, axis=1)) + 1.0
+    ext_mod = np.median(np.linalg.norm(Y - Y.mean(1, keepdims=True), axis=2), axis=1)
+    s = ext_img / np.maximum(ext_mod, 1e-9)  # px per metre
+    c = np.repeat(c0[None], n_rot, 0)
+    ext = float(np.linalg.norm(image.max(0) - image.min(0)))
+    n = len(image)
+    for it in range(iters):
+        tau = ext * 0.5 * 0.25 ** it + 3.0
+        proj = c[:, None, :] + s[:, None, None] * Y
+        d = np.linalg.norm(image[None, :, None, :] - proj[:, None, :, :], axis=-1)  # (N, P, M)
+        j = d.argmin(2)
+        w1 = (np.take_along_axis(d, j[..., None], 2)[..., 0] < tau).astype(float)
+        i2 = d.argmin(1)
+        w2 = (np.take_along_axis(d, i2[:, None, :], 1)[:, 0, :] < tau).astype(float)
+        P = np.concatenate([np.broadcast_to(image, (n_rot, n, 2)), image[i2]], 1)
+        Yy = np.concatenate([np.take_along_axis(Y, j[..., None], 1), Y], 1)
+        W = np.concatenate([w1, w2], 1) + 1e-9
+        sw = W.sum(1)
+        pm = (W[..., None] * P).sum(1) / sw[:, None]
+        ym = (W[..., None] * Yy).sum(1) / sw[:, None]
+        num = (W * ((P - pm[:, None]) * (Yy - ym[:, None])).sum(-1)).sum(1)
+        den = (W * ((Yy - ym[:, None]) ** 2).sum(-1)).sum(1)
+        s_new = np.where(den > 1e-12, num / np.maximum(den, 1e-12), s)
+        ok = (sw > 3) & (s_new > 0)
+        s = np.where(ok, s_new, s)
+        c = np.where(ok[:, None], pm - s[:, None] * ym, c)
+    z = f / s
+    ray = (c - K[:2, 2]) / np.array([K[0, 0], K[1, 1]])
+    t = np.column_stack([ray * z[:, None], z])
+    eul = Rotation.from_matrix(Rm).as_euler("xyz")  # = (alpha, beta, gamma) of R = Rz Ry Rx
+    return np.column_stack([t, eul]), n_rot * iters
+
+
+def distinct(X, f, k: int, min_deg: float = 20.0) -> np.ndarray:
+    """Indices of up to ``k`` best rows of ``X`` (by ``f``) whose rotations are pairwise at
+    least ``min_deg`` degrees apart."""
+    order = np.argsort(f, kind="stable")
+    Rs = rotation_matrices(X[:, 3:])
+    keep: list[int] = []
+    cmin = np.cos(np.radians(min_deg))
+    for i in order:
+        if keep:
+            tr = np.einsum("kij,ij->k", Rs[keep], Rs[i])
+            if np.any((tr - 1.0) / 2.0 > cmin):
+                continue
+        keep.append(int(i))
+        if len(keep) >= k:
+            break
+    return np.array(keep, dtype=int)
+
+
+def _cost(X, model, image, K, tau):
+    a, b = nearest_distances(X, model, image, K)
+    return (np.minimum(a, tau) ** 2).sum(1) + (np.minimum(b, tau) ** 2).sum(1)
+
+
+def refine_batch(X, model, image, K, taus, lam0: float = 1e-3) -> tuple[np.ndarray, int]:
+    """Levenberg-Marquardt on every row of ``X`` (k, 6) at once, one step per threshold in
+    ``taus`` (px, pairs re-matched each step); returns the refined rows and the evaluations."""
+    X = np.array(X, dtype=float, copy=True)
+    k, P, M = len(X), len(image), len(model)
+    lam = np.full(k, lam0)
+    ev = 0
+    for tau in taus:
+        uv, front = project(X, model, K)
+        uv = np.where(front[..., None], uv, 1e6)
+        d = np.linalg.norm(image[None, :, None] - uv[:, None], axis=-1)
+        j = d.argmin(2)
+        wi = np.take_along_axis(d, j[..., None], 2)[..., 0] < tau
+        i2 = d.argmin(1)
+        wj = np.take_along_axis(d, i2[:, None], 1)[:, 0] < tau
+        tgt = np.concatenate([np.broadcast_to(image, (k, P, 2)), image[i2]], 1)
+        idx = np.concatenate([j, np.broadcast_to(np.arange(M), (k, M))], 1)
+        w = np.repeat(np.concatenate([wi, wj], 1).astype(float), 2, axis=1)
+
+        def resid(Xx):
+            u, fr = project(Xx, model, K)
+            u = np.where(fr[..., None], u, 1e6)
+            return (tgt - np.take_along_axis(u, idx[..., None], 1)).reshape(k, -1)
+
+        r0 = resid(X)
+        eps = np.column_stack([np.repeat(1e-4 * np.abs(X[:, 2:3]) + 1e-9, 3, 1), np.full((k, 3), 1e-5)])
+        J = np.empty((k, r0.shape[1], 6))
+        for g in range(6):
+            Xe = X.copy()
+            Xe[:, g] += eps[:, g]
+            J[..., g] = -(resid(Xe) - r0) / eps[:, g, None]
+        ev += 7 * k
+        A = np.einsum("kni,kn,knj->kij", J, w, J)
+        grad = np.einsum("kni,kn,kn->ki", J, w, r0)
+        bad = ~np.all(np.isfinite(A), axis=(1, 2)) | ~np.all(np.isfinite(grad), axis=1)
+        A[bad], grad[bad] = np.eye(6), 0.0
+        c0 = _cost(X, model, image, K, tau)
+        diag = np.maximum(np.diagonal(A, 0, 1, 2), 1e-9)
+        ridge = (1e-9 * np.trace(A, axis1=1, axis2=2) + 1e-12)[:, None, None] * np.eye(6)
+        todo = np.ones(k, dtype=bool)
+        for _ in range(4):  # raise the damping of the rows whose step did not lower the cost
+            Ad = A + lam[:, None, None] * (np.eye(6) * diag[:, None, :]) + ridge
+            delta = np.linalg.solve(Ad, grad[..., None])[..., 0]
+            Xn = X + delta
+            Xn[:, 2] = np.maximum(Xn[:, 2], 1e-2)
+            c1 = _cost(Xn, model, image, K, tau)
+            ev += int(todo.sum())
+            ok = todo & (c1 < c0) & np.all(np.isfinite(Xn), axis=1)
+            X[ok] = Xn[ok]
+            lam = np.clip(np.where(ok, lam * 0.3, np.where(todo, lam * 10.0, lam)), 1e-7, 1e7)
+            todo &= ~ok
+            if not todo.any():
+                break
+    X[:, 3:] = wrap_angles(X[:, 3:])
+    return X, ev

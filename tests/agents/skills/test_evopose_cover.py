@@ -1,0 +1,33 @@
+"""EvoPose's global stage: SO(3) cover, refinement, covered search (agents/skills/evopose_cover.py)."""
+
+import numpy as np
+
+from agents.skills.evopose import EvoPoseConfig, estimate_pose
+from agents.skills.evopose_cover import distinct, so3_cover
+from agents.skills.evopose_problem import chromosome_from_pose, make_intrinsics, rotation_matrices
+from agents.skills.evopose_scenes import cube, rotation_error_deg, symmetry_rotations, synthesize_image
+
+
+def test_cover_rotations_are_proper_and_leave_no_rotation_far_away():
+    R = so3_cover(2000)
+    np.testing.assert_allclose(np.einsum("nij,nkj->nik", R, R), np.broadcast_to(np.eye(3), R.shape), atol=1e-9)
+    probe = rotation_matrices(np.random.default_rng(0).uniform(-np.pi, np.pi, (50, 3)))
+    tr = np.einsum("pij,nij->pn", probe, R)
+    worst = np.degrees(np.arccos(np.clip((tr.max(axis=1) - 1) / 2, -1, 1))).max()
+    assert worst < 15.0
+
+
+def test_distinct_keeps_rotations_apart():
+    X = np.array([chromosome_from_pose(rotation_matrices([[0, 0, a]])[0], [0, 0, 5]) for a in (0, 0.1, 1.0)])
+    assert distinct(X, np.array([1.0, 2.0, 3.0]), 3, min_deg=20).tolist() == [0, 2]
+
+
+def test_covered_search_solves_the_softposit_cube_within_budget():
+    K = make_intrinsics(1500.0)
+    R = rotation_matrices([[0.4, -0.5, 0.3]])[0]
+    t = np.array([0.5, -0.1, 7.0])
+    sc = synthesize_image(cube(1.0), R, t, K, np.random.default_rng(0), image_size=None)
+    cfg = EvoPoseConfig(cover_rotations=2000, visible_only=True, budget=10000)
+    res = estimate_pose(cube(1.0).points, sc.image_points, K, seed=0, config=cfg)
+    assert rotation_error_deg(res.rotation, R, symmetry_rotations(cube(1.0).points)) < 1.0
+    assert res.evaluations <= 10000 + 200  # the global stage and the EA stay in the budget (+ polish)
