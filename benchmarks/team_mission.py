@@ -43,8 +43,10 @@ def run_set(seeds: range, random_layout: bool) -> dict[int, dict]:
     from experiments.runlog import SeedLog
 
     src = find_config("team_mission")
-    text = src.text + ("\nrandom_layout = true\n" if random_layout else "")
-    kind, cfg = validate(parse_toml(text, src.name), src.name)
+    data = parse_toml(src.text, src.name)
+    if random_layout:
+        data["random_layout"] = True
+    kind, cfg = validate(data, src.name)
     out = {}
     for s in seeds:
         t0 = time.perf_counter()

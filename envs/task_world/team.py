@@ -88,6 +88,8 @@ class Team:
         w = self.world
         pl = self.planners[i]
         free = w.spec.free_space(pl.clearance)
+        if not np.isfinite(pl.rough_factor) and w.spec.rough:     # it cannot drive on rough ground
+            free = free.difference(w.spec.rough_union())
         start = w.pos[i] if not self.state[i].legs else self._leg_end(self.state[i].legs[-1], w.pos[i])
         lanes = boustrophedon(region, 2.0 * w.footprint[i], free, start=start, lanes_in=region)
         legs: list[Leg] = []

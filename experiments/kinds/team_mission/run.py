@@ -70,7 +70,7 @@ def job_dicts(cfg: TeamMissionConfig, seed: int = 0) -> list[dict]:
             d["at"], to = sites[j.name]
             if to is not None:
                 d["to"] = to
-        d["terrain"] = cfg.job_terrain(d["at"], d.get("to"))
+        d["terrain"] = cfg.job_terrain(d["at"], d.get("to"), cfg.survey_box(j, d["at"]) if j.kind == "survey" else None)
         job = JobsTask([d]).jobs[0]
         job["after"] = list(j.after)
         if j.region is not None and j.name not in sites:

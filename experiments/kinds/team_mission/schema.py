@@ -240,7 +240,7 @@ class TeamMissionConfig(ExperimentConfig):
             if not (0 < p[0] < W and 0 < p[1] < H):
                 raise ValueError(f"{what} {name!r}: {p} lies outside the {W:g} x {H:g} m world")
         for j in self.jobs:
-            derived = self.job_terrain(j.at, j.to)
+            derived = self.job_terrain(j.at, j.to, self.survey_box(j, j.at) if j.kind == "survey" else None)
             if j.terrain is not None and j.terrain != derived:
                 raise ValueError(f"job {j.name!r} says terrain {j.terrain!r} but {j.at}" + (f" -> {j.to}" if j.to else "")
                                  + f" lies on {derived!r} ground of the world (rough boxes: {self.world.rough})")
@@ -250,9 +250,21 @@ class TeamMissionConfig(ExperimentConfig):
         """'rough' when ``xy`` (m) lies in a rough box of the world, else 'flat'."""
         return "rough" if any(b[0] <= xy[0] <= b[2] and b[1] <= xy[1] <= b[3] for b in self.world.rough) else "flat"
 
-    def job_terrain(self, at, to=None) -> str:
-        """'rough' when a job's site or its drop point lies on rough ground, else 'flat'."""
+    def job_terrain(self, at, to=None, box=None) -> str:
+        """'rough' when a job's site or its drop point lies on rough ground, or a survey's box
+        overlaps rough ground, else 'flat'."""
+        if box is not None and any(b[0] < box[2] and box[0] < b[2] and b[1] < box[3] and box[1] < b[3]
+                                   for b in self.world.rough):
+            return "rough"
         return "rough" if "rough" in (self.terrain_at(at), self.terrain_at(to) if to else "flat") else "flat"
+
+    @staticmethod
+    def survey_box(job: "JobConfig", at) -> list[float]:
+        """A survey's area as [x0, y0, x1, y1] (m): its region, else the square of area_m2 at ``at``."""
+        if job.region is not None and list(at) == list(job.at):
+            return list(job.region)
+        h = math.sqrt(job.area_m2) / 2.0
+        return [at[0] - h, at[1] - h, at[0] + h, at[1] + h]
 
     def phase_list(self) -> list[list[str]]:
         if self.phases is not None:
