@@ -16,7 +16,10 @@ job is over. For robot ``i`` a job becomes
   gate it turns to face the target, then ``skill`` legs: each attempt calls the skill at that
   moment — :data:`SkillCall` ``(robot, job, world, rng)`` gets the world as it is (the robot's
   actual pose) and returns a :class:`SkillOutcome` whose ``time_s`` the robot then spends
-  standing still; ``uses`` successes finish the job; the robot gives a use up (the job fails)
+  standing still; ``uses`` successes finish the job; after ``reposition_after`` failures in a
+  row it drives to another view point 60 degrees round the target (a view EvoPose keeps
+  failing on — a near-symmetric aspect, corners hidden — is not improved by retrying it); the
+  robot gives a use up (the job fails)
   after as many failed attempts in a row as its own measured success rate ``p`` makes unlikely
   for a working skill: :func:`attempts_before_giving_up` (the least n with (1 − p)^n ≤ 0.1 %,
   capped at ``max_attempts``); an exception inside the skill is a failed attempt with the
@@ -97,7 +100,9 @@ class JobSpec:
     (inspect: pose estimates; pick: objects); ``skill``: the registered skill it uses (None for
     survey and carry); ``after``: job names that must be done first; ``region``: a survey's
     area (shapely); ``objects``: a carry's world objects; ``target``: an inspect target's
-    description for its skill call (model, height, attitude); ``view_m``: inspect stand-off."""
+    description for its skill call (model, height, attitude); ``view_m``: inspect stand-off;
+    ``reposition_after``: failed inspect attempts in a row after which the robot moves to
+    another view point (60 degrees round the target) before it tries again."""
 
     name: str
     kind: str
@@ -110,6 +115,7 @@ class JobSpec:
     objects: tuple[int, ...] = ()
     target: dict = field(default_factory=dict)
     view_m: float = 3.0
+    reposition_after: int = 4
 
 
 class JobExecutor:
@@ -174,7 +180,7 @@ class JobExecutor:
     def _end_of(leg: Leg, default):
         return leg.end if leg.kind == "lane" else (leg.target if leg.target is not None else default)
 
-    def _site(self, i: int, job: JobSpec, cur: np.ndarray) -> np.ndarray:
+    def _site(self, i: int, job: JobSpec, cur: np.ndarray, turn: float = 0.0) -> np.ndarray:
         at = np.asarray(job.at, float)
         if job.kind == "survey" and job.region is not None:
             if job.region.contains(Point(cur)):
@@ -185,7 +191,7 @@ class JobExecutor:
         # side the robot comes from (or the first direction, turning by 30 degrees, that is free)
         stand = job.view_m if job.kind == "inspect" else float(self.world.radius[i]) + OBJECT_RADIUS + 0.35
         d = cur - at
-        a0 = float(np.arctan2(d[1], d[0])) if np.linalg.norm(d) > 1e-9 else 0.0
+        a0 = (float(np.arctan2(d[1], d[0])) if np.linalg.norm(d) > 1e-9 else 0.0) + turn
         pl = self.team.planners[i]
         for k in range(12):
             a = a0 + (1 if k % 2 else -1) * ((k + 1) // 2) * np.pi / 6
@@ -213,7 +219,8 @@ class JobExecutor:
         row = {"type": "job", "round": self.round, "robot": self.world.names[i], "job": job.name,
                "kind": job.kind, "depart_s": round(float(self._last_end[i]), 6), "arrive_s": round(arrive, 6),
                "start_s": round(start, 6), "end_s": round(t, 6), "wait_s": round(start - arrive, 6),
-               "attempts": int(d.get("attempts", 0)), "successes": int(d.get("succ", 0)), "ok": bool(ok),
+               "attempts": int(d.get("attempts", 0)), "successes": int(d.get("succ", 0)),
+               "views": int(d.get("views", 0)), "ok": bool(ok),
                "reason": reason}
         self.rows.append(row)
         self._last_end[i] = t
@@ -307,6 +314,12 @@ class JobExecutor:
                 self._fail(i, job, f"{job.skill} failed {limit} attempts in a row"
                            + (f" (last: {d['last_reason']})" if d.get("last_reason") else ""), start=d.get("start"))
                 return True
+            if job.kind == "inspect" and not out.ok and d["row_fails"] % max(job.reposition_after, 1) == 0:
+                d["views"] = d.get("views", 0) + 1
+                p = self._site(i, job, w.pos[i], turn=np.pi / 3)
+                self.team.state[i].legs.insert(0, Leg("go", target=p, job=job.name))
+                self.team.state[i].route = None
+                return False
         if leg.target is not None and not self._facing(i, leg.target):
             return False
         d["attempts"] += 1
