@@ -1,16 +1,25 @@
-"""Task-world stepping speed: agent-steps per second with random actions, against PettingZoo's
-own pymunk environment ``butterfly/pistonball_v6`` in the same process run.
+"""Task-world stepping speed: agent-steps per second with random actions, against PettingZoo
+peers in the same process run.
 
-Measured (each for at least ``--time`` seconds, episodes reset when they end):
+Measured (each for at least ``--time`` seconds, episodes reset when they end; every timing
+includes sampling the random actions, ``env.step`` — physics, rewards, observations — and the
+resets of finished episodes; none includes rendering):
 
 - ``task_world_v0`` ParallelEnv with 3 robots (scout, ugv, hauler: the bundled team size) and
-  with 20 robots (pistonball's agent count), full observations (range rays, sub-task summary);
+  with 20 robots, vector observations (range rays, pose, sub-task summary);
 - the bare :class:`envs.task_world.TaskWorld` step (physics, energy, coverage, grips, rays)
   without the PettingZoo layer, 20 robots;
-- ``pistonball_v6.parallel_env(continuous=True)`` (20 pistons, image observations), the peer.
+- the **vector-observation peer**: MPE2's ``simple_spread_v4`` (Farama's multi-particle
+  environments, the standard cooperative-navigation benchmark), configured as its
+  documentation's defaults: ``N=3, local_ratio=0.5, max_cycles=25, continuous_actions=False``,
+  and with ``N=20`` for the 20-agent row (same settings otherwise);
+- PettingZoo's own pymunk environment ``butterfly/pistonball_v6`` as documented
+  (``continuous=True``, 20 pistons, ``max_cycles=125``), whose observations are 457 × 120 RGB
+  images: an image-observation environment, kept for reference, not a like-for-like peer.
 
-Prints agent-steps/s and the ratio task_world / pistonball; writes
-``benchmarks/results/task_world.json``. ``--quick`` shortens every measurement.
+Prints agent-steps/s and the ratios task_world / simple_spread (same agent count) and
+task_world / pistonball; writes ``benchmarks/results/task_world.json``. ``--quick`` shortens
+every measurement.
 """
 
 from __future__ import annotations
@@ -85,24 +94,41 @@ def main(argv=None) -> dict:
         robot_types=["scout", "ugv", "hauler"] * 6 + ["scout", "ugv"], map_size=40.0, max_cycles=500), seconds)
     res["task_world_raw_20"] = _raw_world(20, seconds)
     try:
+        from mpe2 import simple_spread_v4
+    except Exception as exc:  # pip install mpe2 (the bench extra)
+        res["simple_spread_3"] = res["simple_spread_20"] = {"error": f"{type(exc).__name__}: {exc}"}
+    else:
+        for n in (3, 20):
+            res[f"simple_spread_{n}"] = _agent_steps(simple_spread_v4.parallel_env(
+                N=n, local_ratio=0.5, max_cycles=25, continuous_actions=False), seconds)
+    try:
         from pettingzoo.butterfly import pistonball_v6
     except Exception as exc:  # pygame missing: pip install 'pettingzoo[butterfly]'
         res["pistonball"] = {"error": f"{type(exc).__name__}: {exc}"}
     else:
         res["pistonball"] = _agent_steps(pistonball_v6.parallel_env(continuous=True), seconds)
     pb = res["pistonball"].get("agent_steps_per_s")
-    rows = [("task_world_v0, 3 robots", "task_world_3"), ("task_world_v0, 20 robots", "task_world_20"),
-            ("TaskWorld.step, 20 robots", "task_world_raw_20"), ("pistonball_v6, 20 pistons", "pistonball")]
-    print(f"{'environment':30s} {'agent-steps/s':>14s} {'env steps/s':>12s} {'x pistonball':>13s}")
-    for label, key in rows:
+    rows = [("task_world_v0, 3 robots", "task_world_3", "simple_spread_3"),
+            ("simple_spread_v4, N=3", "simple_spread_3", None),
+            ("task_world_v0, 20 robots", "task_world_20", "simple_spread_20"),
+            ("TaskWorld.step, 20 robots", "task_world_raw_20", "simple_spread_20"),
+            ("simple_spread_v4, N=20", "simple_spread_20", None),
+            ("pistonball_v6, 20 pistons", "pistonball", None)]
+    print(f"{'environment':30s} {'agent-steps/s':>14s} {'env steps/s':>12s} {'x simple_spread':>16s} {'x pistonball':>13s}")
+    for label, key, peer in rows:
         r = res[key]
         if "error" in r:
             print(f"{label:30s} {r['error']}")
             continue
         ratio = r["agent_steps_per_s"] / pb if pb else float("nan")
-        if key != "pistonball":
+        sp = res.get(peer, {}).get("agent_steps_per_s") if peer else None
+        ratio_sp = r["agent_steps_per_s"] / sp if sp else float("nan")
+        if key.startswith("task_world"):
             res[key]["ratio_vs_pistonball"] = ratio
-        print(f"{label:30s} {r['agent_steps_per_s']:14.0f} {r['env_steps_per_s']:12.1f} {ratio:13.2f}")
+            res[key]["ratio_vs_simple_spread"] = ratio_sp
+        print(f"{label:30s} {r['agent_steps_per_s']:14.0f} {r['env_steps_per_s']:12.1f} {ratio_sp:16.2f} {ratio:13.2f}")
+    res["peers"] = {"simple_spread_v4": "mpe2 defaults: local_ratio=0.5, max_cycles=25, continuous_actions=False",
+                    "pistonball_v6": "continuous=True, defaults otherwise (image observations)"}
     path = write_results("task_world", res)
     print(f"wrote {path}")
     return res
