@@ -8,13 +8,27 @@ of the good in their ``t``-th round, NegMAS's ``offering_curve="linear"``) split
   :class:`negotiation.Session` (typed messages, request/join handshake, validation of every
   offer, turn checks, message counting), over the 1-D good below, driven by
   :class:`negotiation.bargain1d.TimeConcederStrategy` deciders. This is the headline ratio.
-- ``negotiate`` — the whole :func:`negotiation.negotiate` runner (the same Session plus per-round
-  allocation reports with each robot's utility, history records) with conceder agents.
+- ``negotiate`` — the whole :func:`negotiation.negotiate` runner (the same Session plus agent
+  calls with error handling, the agreed allocation's report with each robot's utility, and each
+  round's offer and claims kept for the history) with conceder agents. The per-round history
+  records are built when ``result.history`` is first read, which this row does not do.
+- ``negotiate_history`` — the same call, then ``result.history`` read: the timing includes
+  building every round's record (each robot's dim and utility of the round's offer).
 - ``bargain1d`` — the lead's dedicated 1-D loop :func:`negotiation.bargain1d.play` (no messages,
   no validation): an upper bound for a Python alternating-offers loop.
 - ``negmas`` — NegMAS ``SAOMechanism`` with two ``TimeBasedConcedingNegotiator`` (linear
   curve, ``one_offer_per_step=True`` so that a step is one offer, as a robosphere round is)
-  on one issue with 101 values (the first mover's share in percent) and linear utilities.
+  on one issue with 101 values (the first mover's share in percent) and linear utilities,
+  ``SAOMechanism``'s other options at their defaults (``extra_callbacks=True``). The
+  ``ratios_vs_negmas`` block is against this row (the configuration earlier runs used).
+- ``negmas_no_callbacks`` — the same with ``extra_callbacks=False`` (the conceders use no
+  per-step callbacks; same outcome, NegMAS about a third faster):
+  ``ratios_vs_negmas_no_callbacks`` is against this row.
+
+A second table, not a ratio (the work differs): the EA negotiators (:class:`agents.Negotiator`,
+the search of every real negotiation) on the bundled 2-robot area task
+(``experiments/configs/negotiate_area_2.toml``, seed 0, its EA settings), negotiations per CPU
+second through ``negotiate()`` — so the cost of the search beside the protocol is visible.
 
 Rounds are offers made, counted by each side (NegMAS: its offer trace). Reported:
 negotiations and rounds per CPU second of this process (and per wall second; the VM these run
@@ -161,13 +175,22 @@ def robosphere_negotiate() -> tuple[int, float | None]:
     return res.rounds, (float(res.offer[0]) if res.agreed else None)
 
 
+def robosphere_negotiate_history() -> tuple[int, float | None]:
+    """The same, and its per-round history read (so the records are built)."""
+    res = negotiate(GOOD, ROBOTS, agents=[ConcederAgent(0), ConcederAgent(1)], max_rounds=HORIZON)
+    if len(res.history) != res.rounds:
+        raise RuntimeError("negotiate() history has not one record per round")
+    return res.rounds, (float(res.offer[0]) if res.agreed else None)
+
+
 def robosphere_bargain1d() -> tuple[int, float | None]:
     players = (TimeConcederStrategy(HORIZON, 1.0), TimeConcederStrategy(HORIZON, 1.0))
     out = play(players, (1.0, 1.0), horizon=HORIZON)
     return out.rounds, (out.shares[0] if out.agreed else None)
 
 
-def negmas_bargain_factory():
+def negmas_bargain_factory(**options):
+    """One NegMAS bargain as a function; ``options`` go to ``SAOMechanism``."""
     from negmas import SAOMechanism, TimeBasedConcedingNegotiator, make_issue
     from negmas.preferences import LinearAdditiveUtilityFunction as LUFun
     from negmas.preferences.value_fun import AffineFun, IdentityFun
@@ -175,7 +198,8 @@ def negmas_bargain_factory():
     issues = [make_issue(name="share", values=101)]
 
     def run(trace: bool = False):
-        session = SAOMechanism(issues=issues, n_steps=HORIZON, time_limit=None, one_offer_per_step=True)
+        session = SAOMechanism(issues=issues, n_steps=HORIZON, time_limit=None, one_offer_per_step=True,
+                               **options)
         first = LUFun(values=[IdentityFun()], outcome_space=session.outcome_space, reserved_value=0.0)
         second = LUFun(values=[AffineFun(-1.0, 100.0)], outcome_space=session.outcome_space,
                        reserved_value=0.0)
@@ -188,6 +212,35 @@ def negmas_bargain_factory():
         return len(session.extended_trace), share
 
     return run
+
+
+def ea_area_factory(config: str = "negotiate_area_2", seed: int = 0):
+    """(one EA negotiation as a function, its settings) on a bundled ``negotiate`` config, built
+    the way the ``negotiate`` kind builds it; None when the experiments package is missing."""
+    try:
+        from evolution import EAConfig
+        from experiments.config import find_config, parse_toml, validate
+        from negotiation import NegotiatorConfig
+        src = find_config(config)
+    except Exception:
+        return None
+    _, cfg = validate(parse_toml(src.text, src.name), src.name)
+    task_spec, robot_specs = cfg.instance(seed)
+    task = task_spec.build()
+    robots = [r.build() for r in robot_specs]
+    ncfg = NegotiatorConfig(delta=cfg.delta, enumerate_limit=cfg.enumerate_limit,
+                            ea=EAConfig(pop_size=cfg.pop_size, generations=cfg.generations,
+                                        elite=min(2, cfg.pop_size - 1), mutation_rate=0.3))
+
+    def run() -> tuple[int, bool]:
+        res = negotiate(task, robots, rng=np.random.default_rng(seed), config=ncfg,
+                        max_rounds=cfg.max_rounds, timeout_s=cfg.timeout_s)
+        return res.rounds, res.agreed
+
+    info = {"config": config, "seed": seed, "task": task.type, "robots": len(robots),
+            "delta": cfg.delta, "pop_size": cfg.pop_size, "generations": cfg.generations,
+            "max_rounds": cfg.max_rounds}
+    return run, info
 
 
 def five_robot_area() -> dict | None:
@@ -246,52 +299,73 @@ def main(argv=None) -> int:
                      "timing": f"per CPU second of this process (wall-clock rates alongside), best of "
                                f"{repeats} interleaved windows of {window / repeats:.2f} CPU s per row"}
     rows = {"protocol": robosphere_protocol, "negotiate": robosphere_negotiate,
-            "bargain1d": robosphere_bargain1d}
+            "negotiate_history": robosphere_negotiate_history, "bargain1d": robosphere_bargain1d}
     fns = dict(rows)
     outcomes = {name: fn() for name, fn in rows.items()}
     if len(set(outcomes.values())) != 1:        # the rows must be playing the same bargain
         raise RuntimeError(f"robosphere rows disagree on the bargain's outcome: {outcomes}")
+    peers = {"negmas": {}, "negmas_no_callbacks": {"extra_callbacks": False}}
     try:
-        negmas_run = negmas_bargain_factory()
+        negmas_runs = {name: negmas_bargain_factory(**opts) for name, opts in peers.items()}
     except ImportError:
         print("NegMAS is not installed (pip install 'robosphere[bench]'); robosphere only")
-        negmas_run = None
-    if negmas_run is not None:
-        outcomes["negmas"] = negmas_run(trace=True)
-        fns["negmas"] = negmas_run
+        negmas_runs = {}
+    for name, run in negmas_runs.items():
+        outcomes[name] = run(trace=True)
+        fns[name] = run
     best = _best_rates(fns, window, repeats)
     for name, (wall, nps, reps) in best.items():
         rounds, share = outcomes[name]
-        key = name if name == "negmas" else f"robosphere_{name}"
+        key = name if name in peers else f"robosphere_{name}"
         results[key] = {"negotiations_per_s": nps, "rounds": rounds, "rounds_per_s": nps * rounds,
                         "negotiations_per_wall_s": wall, "first_mover_share": share,
                         "repetitions": reps}
-    if negmas_run is not None:
-        theirs = results["negmas"]
-        results["ratios_vs_negmas"] = {
+        if name in peers:
+            results[key]["options"] = {"n_steps": HORIZON, "time_limit": None, "one_offer_per_step": True,
+                                       **peers[name]}
+    for peer in negmas_runs:
+        theirs = results[peer]
+        block = "ratios_vs_negmas" if peer == "negmas" else f"ratios_vs_{peer}"
+        results[block] = {
             name: {"rounds_per_s": results[f"robosphere_{name}"]["rounds_per_s"] / theirs["rounds_per_s"],
                    "negotiations_per_s": results[f"robosphere_{name}"]["negotiations_per_s"]
                    / theirs["negotiations_per_s"]}
             for name in rows}
+    if "ratios_vs_negmas" in results:
         results["ratio_rounds_per_s"] = results["ratios_vs_negmas"]["protocol"]["rounds_per_s"]
+    ea = ea_area_factory()
+    if ea is not None:
+        ea_run, info = ea
+        rounds, agreed = ea_run()
+        wall, nps, reps = _rates(ea_run, window)
+        results["ea_area_2_robots"] = {**info, "negotiations_per_s": nps, "rounds": rounds,
+                                       "rounds_per_s": nps * rounds, "negotiations_per_wall_s": wall,
+                                       "agreed": agreed, "repetitions": reps}
     area = five_robot_area()
     if area is not None:
         results["area_5_robots"] = area
 
     print(f"1-D bargain, two linear time-based conceders, deadline {HORIZON} offers (rates per CPU second)")
-    for name in [*rows, "negmas"]:
-        key = name if name == "negmas" else f"robosphere_{name}"
+    for name in [*rows, *peers]:
+        key = name if name in peers else f"robosphere_{name}"
         if key not in results:
             continue
         r = results[key]
-        label = "NegMAS SAOMechanism" if name == "negmas" else f"robosphere {name}"
+        label = {"negmas": "NegMAS SAOMechanism", "negmas_no_callbacks": "NegMAS, no callbacks"}.get(
+            name, f"robosphere {name}")
         share = "none" if r["first_mover_share"] is None else f"{r['first_mover_share']:.3f}"
         ratio = ""
-        if "ratios_vs_negmas" in results and name in results["ratios_vs_negmas"]:
-            q = results["ratios_vs_negmas"][name]
-            ratio = f"  -> {q['rounds_per_s']:.1f}x rounds/s, {q['negotiations_per_s']:.1f}x negotiations/s vs NegMAS"
-        print(f"  {label:22s} {r['negotiations_per_s']:9.0f} negotiations/s {r['rounds_per_s']:10.0f} rounds/s "
+        for block, tag in (("ratios_vs_negmas", "NegMAS"), ("ratios_vs_negmas_no_callbacks", "no-callbacks")):
+            if block in results and name in results[block]:
+                q = results[block][name]
+                ratio += f"  {q['rounds_per_s']:.1f}x rounds/s vs {tag}"
+        print(f"  {label:28s} {r['negotiations_per_s']:9.0f} negotiations/s {r['rounds_per_s']:10.0f} rounds/s "
               f"({r['rounds']} rounds, first mover {share}){ratio}")
+    if "ea_area_2_robots" in results:
+        e = results["ea_area_2_robots"]
+        print(f"EA negotiators, 2-robot area ({e['config']}, seed {e['seed']}, pop {e['pop_size']} x "
+              f"{e['generations']} generations): {e['negotiations_per_s']:.2f} negotiations/s, "
+              f"{e['rounds_per_s']:.1f} rounds/s ({e['rounds']} rounds, agreed={e['agreed']})")
     if area is not None:
         print(f"5-robot area negotiation (negotiate_area_5, seed 0): {area['wall_s']:.2f} s wall "
               f"({area['cpu_s']:.2f} s CPU), "

@@ -46,13 +46,14 @@ class Message:
     reason: str = ""
 
     def __post_init__(self) -> None:
-        try:
-            t = MsgType(self.type)
-        except ValueError:
-            raise ProtocolError("bad_type", f"unknown message type {self.type!r}; allowed: "
-                                f"{[m.value for m in MsgType]}") from None
-        object.__setattr__(self, "type", t)
-        if not isinstance(self.sender, str):
+        if self.type.__class__ is not MsgType:         # a member already is its own type
+            try:
+                t = MsgType(self.type)
+            except ValueError:
+                raise ProtocolError("bad_type", f"unknown message type {self.type!r}; allowed: "
+                                    f"{[m.value for m in MsgType]}") from None
+            object.__setattr__(self, "type", t)
+        if self.sender.__class__ is not str and not isinstance(self.sender, str):
             raise ProtocolError("bad_sender", f"message sender must be a name (str), got {self.sender!r}")
 
 

@@ -61,6 +61,8 @@ passes the turn on. ``negotiate`` below does exactly this with built-in agents.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
@@ -69,11 +71,13 @@ import numpy as np
 
 from agents.negotiator import Negotiator, NegotiatorConfig
 from agents.robot import Robot
-from agents.utility import evaluate_part
+from agents.utility import PartStats, evaluate_part
 from negotiation.messages import STATION, Message, MsgType
 from negotiation.task import OfferError, Task
 
 __all__ = ["Session", "NegotiationResult", "negotiate", "allocation_report"]
+
+_OFFER, _ACCEPT, _REJECT = MsgType.OFFER, MsgType.ACCEPT, MsgType.REJECT
 
 
 class Session:
@@ -98,6 +102,8 @@ class Session:
             raise ValueError(f"timeout_s must be > 0 or None, got {timeout_s}")
         task.n_params(len(parties))        # the task may refuse this many parties
         self.task = task
+        self._seats = {name: i for i, name in enumerate(parties)}
+        self._check = _offer_checker(task, len(parties))
         self.parties = parties
         self.R = len(parties)
         self.max_rounds = int(max_rounds)
@@ -163,62 +169,97 @@ class Session:
     # ------------------------------------------------------------------ messages
     def post(self, msg: Message) -> bool:
         """Apply ``msg``; False (and an entry in ``errors``) when the protocol refuses it."""
-        if not isinstance(msg, Message):
+        if msg.__class__ is not Message and not isinstance(msg, Message):
             return self._error("bad_type", None, f"not a Message: {type(msg).__name__}")
-        if self.check_timeout():
+        if self.phase == "done" or (self.timeout_s is not None and self.check_timeout()):
             return self._error("closed", msg, f"negotiation already ended ({self.reason})")
-        if msg.type is MsgType.INTERRUPT:
+        t = msg.type
+        if self.phase == "bargaining":          # the common case first: the turn's own messages
+            s = self._seats.get(msg.sender)
+            pending = self.pending
+            if pending:
+                if (t is _ACCEPT or t is _REJECT) and s in pending:
+                    self.messages += 1
+                    if self.timeout_s is not None:
+                        self._last = self.clock()
+                    self.log.append({"round": self.rounds, "type": t._value_, "sender": msg.sender})
+                    pending.discard(s)
+                    if t is _ACCEPT:
+                        self.accepted.add(s)
+                    if not pending:
+                        self._replies_in()
+                    return True
+            elif t is _OFFER and s == self.proposer:
+                return self._offer(msg, s)
+        # everything else, in the order of the checks that decide a refusal's code
+        if t is MsgType.INTERRUPT:
             if msg.sender != STATION:
                 return self._error("unknown_sender", msg, f"only {STATION!r} may interrupt, not {msg.sender!r}")
             self._accept_msg(msg, self.R)
             self._finish("interrupted", msg.reason)
             return True
-        if msg.sender not in self.parties:
+        s = self._seats.get(msg.sender)
+        if s is None:
             return self._error("unknown_sender", msg, f"{msg.sender!r} is not in this negotiation {self.parties}")
-        s = self.seat(msg.sender)
-        if msg.type is MsgType.ABORT:
+        if t is MsgType.ABORT:
             self._accept_msg(msg, self.R - 1)
             self._finish("abort", f"{msg.sender}: {msg.reason}")
             return True
-        if msg.type is MsgType.AGREE:
+        if t is MsgType.AGREE:
             return self._error("out_of_turn", msg, "agree is sent by the protocol, not by parties")
-        allowed = dict(self.expecting())
-        if msg.sender not in allowed or msg.type not in allowed[msg.sender]:
+        # whose turn it is, the same rule as expecting() without building its list
+        phase = self.phase
+        if phase == "bargaining":
+            if self.pending:
+                ok = (t is MsgType.ACCEPT or t is MsgType.REJECT) and s in self.pending
+            else:
+                ok = t is MsgType.OFFER and s == self.proposer
+        elif phase == "joining":
+            ok = (t is MsgType.JOIN or t is MsgType.DECLINE) and s in self.pending
+        else:                                   # idle
+            ok = t is MsgType.REQUEST and s == 0
+        if not ok:
+            allowed = dict(self.expecting())
             want = ", ".join(f"{n}: {'/'.join(t.value for t in ts)}" for n, ts in allowed.items()) or "nothing"
             return self._error("out_of_turn", msg, f"{msg.type.value} from {msg.sender} not expected (expecting {want})")
-        if msg.type is MsgType.REQUEST:
-            self._accept_msg(msg, self.R - 1)
-            self.phase = "joining"
-            self.pending = set(range(1, self.R))
-        elif msg.type is MsgType.DECLINE:
+        if t is MsgType.OFFER:
+            return self._offer(msg, s)
+        if t is MsgType.ACCEPT or t is MsgType.REJECT:
             self._accept_msg(msg, 1)
-            self._finish("declined", f"{msg.sender}: {msg.reason}")
-        elif msg.type is MsgType.JOIN:
+            self.pending.discard(s)
+            if t is MsgType.ACCEPT:
+                self.accepted.add(s)
+            if not self.pending:
+                self._replies_in()
+        elif t is MsgType.JOIN:
             self._accept_msg(msg, 1)
             self.pending.discard(s)
             if not self.pending:
                 self.phase = "bargaining"
-        elif msg.type is MsgType.OFFER:
-            return self._offer(msg, s)
-        else:                                   # ACCEPT / REJECT
+        elif t is MsgType.REQUEST:
+            self._accept_msg(msg, self.R - 1)
+            self.phase = "joining"
+            self.pending = set(range(1, self.R))
+        else:                                   # DECLINE
             self._accept_msg(msg, 1)
-            self.pending.discard(s)
-            if msg.type is MsgType.ACCEPT:
-                self.accepted.add(s)
-            if not self.pending:
-                if len(self.accepted) == self.R - 1:
-                    self.agreement = self.offer.copy()
-                    self.messages += self.R - 1         # the agree broadcast
-                    self.log.append({"round": self.rounds, "type": "agree", "sender": None})
-                    self._finish("agreed")
-                else:
-                    self._next_turn()
+            self._finish("declined", f"{msg.sender}: {msg.reason}")
         return True
 
     def _accept_msg(self, msg: Message, deliveries: int) -> None:
         self.messages += deliveries
-        self._last = self.clock()
-        self.log.append({"round": self.rounds, "type": msg.type.value, "sender": msg.sender})
+        if self.timeout_s is not None:          # the clock only matters to the timeout
+            self._last = self.clock()
+        self.log.append({"round": self.rounds, "type": msg.type._value_, "sender": msg.sender})
+
+    def _replies_in(self) -> None:
+        """Every reply to the offer is in: agreement if all accepted, else the next turn."""
+        if len(self.accepted) == self.R - 1:
+            self.agreement = self.offer.copy()
+            self.messages += self.R - 1         # the agree broadcast
+            self.log.append({"round": self.rounds, "type": "agree", "sender": None})
+            self._finish("agreed")
+        else:
+            self._next_turn()
 
     def _next_turn(self) -> None:
         if self.rounds >= self.max_rounds:
@@ -232,7 +273,7 @@ class Session:
             code, text = "missing_offer", "offer message without parameters"
         else:
             try:
-                x = self.task.validate(msg.offer, self.R)
+                x = self._check(msg.offer)
             except OfferError as exc:
                 code, text = exc.code, str(exc)
             else:
@@ -240,15 +281,67 @@ class Session:
                 self.rounds += 1
                 self.offer = x
                 self.accepted = set()
-                self.pending = set(range(self.R)) - {s}
+                self.pending = set(range(self.R))
+                self.pending.discard(s)
                 return True
         # a malformed offer uses up the proposer's turn
         self._error(code, msg, text)
         self.messages += self.R - 1
-        self._last = self.clock()
+        if self.timeout_s is not None:
+            self._last = self.clock()
         self.rounds += 1
         self._next_turn()
         return False
+
+
+#: offers of at most this many parameters are bounds-checked with Python floats (cheaper than
+#: numpy's per-call overhead on a handful of values); longer ones with numpy
+_SCALAR_CHECK_MAX = 32
+
+
+def _offer_checker(task: Task, R: int) -> Callable[[Any], np.ndarray]:
+    """``lambda x: task.validate(x, R)`` with the per-session work done once.
+
+    An offer the fast path accepts (right shape, finite, inside the bounds computed here once,
+    then the task's own constraints checked as ``validate`` checks them) is returned as
+    ``validate`` returns it (``np.asarray(x, float)``: no copy of a float array). Anything else
+    goes through ``task.validate`` itself, so every refusal keeps its code and message. A task
+    that overrides ``validate`` is always checked by its own method.
+    """
+    validate = task.validate
+    if type(task).validate is not Task.validate:
+        return lambda x: validate(x, R)
+    n = task.n_params(R)
+    b = np.array(task.bounds(R), dtype=float)
+    if b.shape != (n, 2):
+        return lambda x: validate(x, R)
+    shape = (n,)
+    lo, hi = b[:, 0].copy(), b[:, 1].copy()
+    lo_l, hi_l = lo.tolist(), hi.tolist()
+    finite_bounds = bool(np.all(np.isfinite(b)))
+    constraints = (task._check_constraints
+                   if type(task)._check_constraints is not Task._check_constraints else None)
+    scalar = n <= _SCALAR_CHECK_MAX
+    isfinite = math.isfinite
+
+    def check(x) -> np.ndarray:
+        try:
+            a = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            return validate(x, R)              # raises the shape error
+        if a.shape != shape:
+            return validate(a, R)
+        if scalar:
+            for v, l, h in zip(a.tolist(), lo_l, hi_l):
+                if not (l <= v <= h) or not (finite_bounds or isfinite(v)):
+                    return validate(a, R)      # NaN/inf or out of bounds: raises its error
+        elif not (np.all(np.isfinite(a)) and np.all((a >= lo) & (a <= hi))):
+            return validate(a, R)
+        if constraints is not None:
+            constraints(a, R)
+        return a
+
+    return check
 
 
 @dataclass
@@ -260,6 +353,12 @@ class NegotiationResult:
     dims: robot -> dim of its part; utilities (value units), times_s, feasible: robot -> value
     (observer's evaluation with the private capabilities, for reporting only); history: one
     dict per round; errors: protocol errors.
+
+    ``history`` from :func:`negotiate` without ``on_round`` is built when first read: the
+    negotiation keeps each round's offer and claims, and the records (each robot's dim and
+    utility of the round's offer, from :func:`allocation_report`) are computed on first access,
+    the same values as when they are built round by round. A result nobody reads the history of
+    does not pay for it.
     """
 
     agreed: bool
@@ -276,6 +375,15 @@ class NegotiationResult:
     feasible: dict[str, bool]
     history: list[dict] = field(default_factory=list)
     errors: list[dict] = field(default_factory=list)
+
+    def __getattr__(self, name: str) -> Any:
+        # only reached when ``history`` is not built yet (see the class docstring)
+        if name == "history":
+            build = self.__dict__.pop("_build_history", None)
+            if build is not None:
+                self.__dict__["history"] = build()
+                return self.__dict__["history"]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
 def allocation_report(task: Task, robots: Sequence[Robot], offer) -> dict[str, dict]:
@@ -307,7 +415,9 @@ def negotiate(task: Task, robots: Sequence[Robot], *, rng: np.random.Generator |
     ``Message(MsgType.ABORT, <any name>, reason=...)`` to leave (it is sent under the seat's own
     name: agents cannot speak for others). interrupt(round) returning a reason string makes the
     command-and-control station interrupt before that round's offer. on_round(record) is called
-    after each round with the per-round record (also kept in ``history``).
+    after each round with the per-round record (also kept in ``history``); without it the
+    records are built when ``history`` is first read (the same values, see
+    :class:`NegotiationResult`).
     """
     t0 = time.perf_counter()
     robots = list(robots)
@@ -316,39 +426,46 @@ def negotiate(task: Task, robots: Sequence[Robot], *, rng: np.random.Generator |
     R = len(robots)
     names = [r.name for r in robots]
     session = Session(task, names, max_rounds=max_rounds, timeout_s=timeout_s, clock=clock)
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    child = gen.spawn(R)
-    seats: list[Any] = []
-    for i, r in enumerate(robots):
-        a = agents[i] if agents is not None and i < len(agents) and agents[i] is not None else None
-        seats.append(a if a is not None else Negotiator(r, task, i, R, child[i], config))
+    given = [agents[i] if agents is not None and i < len(agents) else None for i in range(R)]
+    if isinstance(rng, np.random.Generator) or any(a is None for a in given):
+        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        child = gen.spawn(R)        # (a given generator is spawned from even when all seats are given)
+    seats: list[Any] = [a if a is not None else Negotiator(r, task, i, R, child[i], config)
+                        for i, (r, a) in enumerate(zip(robots, given))]
+    builtin = [isinstance(a, Negotiator) for a in seats]
+    # the replies are the same message every time: built once per seat
+    accept_msg = [Message(MsgType.ACCEPT, n) for n in names]
+    reject_msg = [Message(MsgType.REJECT, n) for n in names]
     history: list[dict] = []
+    rounds: list[tuple] = []            # (round, proposer, offer, claims, accepts, messages)
+    post = session.post
 
-    def call(seat: int, fn: Callable[[], Any]) -> tuple[bool, Any]:
-        try:
-            return True, fn()
-        except Exception as exc:                           # an agent failure must not crash the others
-            session.errors.append({"round": session.rounds, "sender": names[seat], "type": None,
-                                   "code": "agent_error", "message": f"{type(exc).__name__}: {exc}"})
-            session.post(Message(MsgType.ABORT, names[seat], reason=f"agent error: {exc}"))
-            return False, None
+    def fail(seat: int, exc: Exception) -> None:
+        """An agent failure must not crash the others: recorded, and the agent aborts."""
+        session.errors.append({"round": session.rounds, "sender": names[seat], "type": None,
+                               "code": "agent_error", "message": f"{type(exc).__name__}: {exc}"})
+        post(Message(MsgType.ABORT, names[seat], reason=f"agent error: {exc}"))
 
     def bad_reply(seat: int, what: str, value) -> None:
         """A reply that is neither a bool nor an abort: recorded, and the agent aborts."""
         session.errors.append({"round": session.rounds, "sender": names[seat], "type": None,
                                "code": "agent_error",
                                "message": f"{what} returned {type(value).__name__}, not a bool"})
-        session.post(Message(MsgType.ABORT, names[seat], reason=f"agent error: bad {what} reply"))
+        post(Message(MsgType.ABORT, names[seat], reason=f"agent error: bad {what} reply"))
 
-    session.post(Message(MsgType.REQUEST, names[0]))
+    post(Message(MsgType.REQUEST, names[0]))
     for s in range(1, R):
-        ok, yes = call(s, seats[s].join)
-        if not ok or session.check_timeout():
+        try:
+            yes = seats[s].join()
+        except Exception as exc:
+            fail(s, exc)
+            break
+        if session.check_timeout():
             break
         if not isinstance(yes, (bool, np.bool_)):
             bad_reply(s, "join", yes)
             break
-        session.post(Message(MsgType.JOIN if yes else MsgType.DECLINE, names[s], reason="" if yes else "declined"))
+        post(Message(MsgType.JOIN if yes else MsgType.DECLINE, names[s], reason="" if yes else "declined"))
         if session.done:
             break
     while not session.done:
@@ -356,58 +473,158 @@ def negotiate(task: Task, robots: Sequence[Robot], *, rng: np.random.Generator |
         if interrupt is not None:
             why = interrupt(session.rounds)
             if why:
-                session.post(Message(MsgType.INTERRUPT, STATION, reason=str(why)))
+                post(Message(MsgType.INTERRUPT, STATION, reason=str(why)))
                 break
-        ok, x = call(s, seats[s].propose)
-        if not ok or session.check_timeout():
+        try:
+            x = seats[s].propose()
+        except Exception as exc:
+            fail(s, exc)
+            break
+        if session.check_timeout():
             break
         if isinstance(x, Message) and x.type is MsgType.ABORT:
-            session.post(Message(MsgType.ABORT, names[s], reason=x.reason))
+            post(Message(MsgType.ABORT, names[s], reason=x.reason))
             break
-        if not session.post(Message(MsgType.OFFER, names[s], offer=x)):
+        if not post(Message(MsgType.OFFER, names[s], offer=x)):
             continue
         offer = session.offer
-        replies = {}
+        accepts = 0
         for j in range(R):
             if j == s:
                 continue
-            ok, _ = call(j, lambda j=j: seats[j].observe(offer, s))
-            if not ok:
+            agent = seats[j]
+            try:
+                agent.observe(offer, s)
+            except Exception as exc:
+                fail(j, exc)
                 break
-            ok, yes = call(j, lambda j=j: seats[j].respond(offer, s))
-            if not ok or session.check_timeout():
+            try:
+                yes = agent.respond(offer, s)
+            except Exception as exc:
+                fail(j, exc)
                 break
-            if isinstance(yes, Message) and yes.type is MsgType.ABORT:
-                session.post(Message(MsgType.ABORT, names[j], reason=yes.reason))
+            if session.check_timeout():
                 break
-            if not isinstance(yes, (bool, np.bool_)):
+            if yes is True or yes is False or isinstance(yes, np.bool_):
+                yes = bool(yes)
+            elif isinstance(yes, Message) and yes.type is MsgType.ABORT:
+                post(Message(MsgType.ABORT, names[j], reason=yes.reason))
+                break
+            else:
                 bad_reply(j, "respond", yes)
                 break
-            yes = bool(yes)
-            replies[names[j]] = yes
-            session.post(Message(MsgType.ACCEPT if yes else MsgType.REJECT, names[j]))
+            accepts += yes
+            post(accept_msg[j] if yes else reject_msg[j])
             if session.done:
                 break
-        rep = allocation_report(task, robots, offer)
-        rec = {"round": session.rounds, "proposer": names[s],
-               "dims": {n: rep[n]["dim"] for n in names},
-               "utilities": {n: rep[n]["utility"] for n in names},
-               "claims": {n: (float(task.dims(seats[i].claims[i], R)[0, i])
-                              if isinstance(seats[i], Negotiator) and i in seats[i].claims else None)
-                          for i, n in enumerate(names)},
-               "accepts": sum(replies.values()), "messages": session.messages}
-        history.append(rec)
+        claims = [seats[i].claims.get(i) if builtin[i] else None for i in range(R)]
         if on_round is not None:
+            rec = _round_record(task, robots, names, session.rounds, s, offer, claims, accepts,
+                                session.messages)
+            history.append(rec)
             on_round(rec)
+        else:
+            # a copy: an agent may reuse its offer array (robots are frozen, claims are copies)
+            rounds.append((session.rounds, s, offer.copy(), claims, accepts, session.messages))
     wall = time.perf_counter() - t0
     if session.agreed:
         rep = allocation_report(task, robots, session.agreement)
     else:
         rep = {}
-    return NegotiationResult(
+    res = NegotiationResult(
         agreed=session.agreed, reason=session.reason or "unfinished", detail=session.detail,
         rounds=session.rounds, messages=session.messages, wall_s=wall,
         offer=None if session.agreement is None else session.agreement.copy(),
         allocation={n: rep[n]["part"] for n in rep}, dims={n: rep[n]["dim"] for n in rep},
         utilities={n: rep[n]["utility"] for n in rep}, times_s={n: rep[n]["time_s"] for n in rep},
         feasible={n: rep[n]["feasible"] for n in rep}, history=history, errors=list(session.errors))
+    if rounds:                          # the records are built when res.history is first read
+        del res.history
+        res._build_history = lambda: _round_records(task, robots, names, rounds)
+    return res
+
+
+def _round_records(task: Task, robots: list[Robot], names: list[str], rounds: list[tuple]) -> list[dict]:
+    """``history`` records of the kept rounds, the same values :func:`_round_record` gives one
+    round at a time. Each round's part stats are computed on their own (a task's geometry may
+    sum in another order over several offers), then each robot's utilities of all rounds in one
+    :func:`agents.utility.evaluate_part` call, which is elementwise over candidates; parts whose
+    stats do not stack (a field missing in some rounds) are valued round by round."""
+    R = len(robots)
+    utilities: list[list[float]] = []
+    dims: list[list[float]] = []
+    for i, r in enumerate(robots):
+        stats = [task.part_stats(np.atleast_2d(np.asarray(rec[2], dtype=float)), R, i, r.position)
+                 for rec in rounds]
+        dims.append([float(st.dim[0]) for st in stats])
+        both = _stack_stats(stats)
+        if both is not None:
+            utilities.append(evaluate_part(r, both, task.deadline_s).utility.tolist())
+        else:
+            utilities.append([float(evaluate_part(r, st, task.deadline_s).utility[0]) for st in stats])
+    out = []
+    for k, (round_, proposer, offer, claims, accepts, messages) in enumerate(rounds):
+        out.append({"round": round_, "proposer": names[proposer],
+                    "dims": {n: dims[i][k] for i, n in enumerate(names)},
+                    "utilities": {n: utilities[i][k] for i, n in enumerate(names)},
+                    "claims": _claim_dims(task, names, claims),
+                    "accepts": accepts, "messages": messages})
+    return out
+
+
+def _stack_stats(stats: list[PartStats]) -> PartStats | None:
+    """One PartStats of the single-candidate ``stats`` stacked in order, or None when their
+    fields differ in kind (an array in one, None in another; other skill names) or length."""
+    kw: dict[str, Any] = {}
+    try:
+        for f in dataclasses.fields(PartStats):
+            vals = [getattr(st, f.name) for st in stats]
+            v0 = vals[0]
+            if v0 is None:
+                if any(v is not None for v in vals):
+                    return None
+                kw[f.name] = None
+            elif isinstance(v0, dict):
+                keys = list(v0)
+                if any(not isinstance(v, dict) or list(v) != keys for v in vals):
+                    return None
+                kw[f.name] = {key: _stack_column([v[key] for v in vals]) for key in keys}
+                if any(c is None for c in kw[f.name].values()):
+                    return None
+            else:
+                kw[f.name] = _stack_column(vals)
+                if kw[f.name] is None:
+                    return None
+    except (TypeError, ValueError):
+        return None
+    return PartStats(**kw)
+
+
+def _stack_column(vals: list) -> np.ndarray | None:
+    arrays = [np.asarray(v) for v in vals]
+    if any(a.shape != (1,) for a in arrays) or len({a.dtype for a in arrays}) != 1:
+        return None
+    return np.concatenate(arrays)
+
+
+def _claim_dims(task: Task, names: list[str], claims: list[np.ndarray | None]) -> dict:
+    R = len(names)
+    return {n: (float(task.dims(c, R)[0, i]) if c is not None else None)
+            for i, (n, c) in enumerate(zip(names, claims))}
+
+
+def _round_record(task: Task, robots: list[Robot], names: list[str], round_: int, proposer: int,
+                  offer: np.ndarray, claims: list[np.ndarray | None], accepts: int,
+                  messages: int) -> dict:
+    """One ``history`` record: the round's offer as each robot values it (allocation_report's
+    dim and utility) and each built-in seat's own last claim (dim), with the acceptances and the
+    message count."""
+    R = len(robots)
+    X = np.atleast_2d(np.asarray(offer, dtype=float))
+    dims, utilities = {}, {}
+    for i, r in enumerate(robots):
+        st = task.part_stats(X, R, i, r.position)
+        dims[r.name] = float(st.dim[0])
+        utilities[r.name] = float(evaluate_part(r, st, task.deadline_s).utility[0])
+    return {"round": round_, "proposer": names[proposer], "dims": dims, "utilities": utilities,
+            "claims": _claim_dims(task, names, claims), "accepts": accepts, "messages": messages}

@@ -169,3 +169,42 @@ def test_counter_offers_reduce_the_overlap_between_claims():
     assert len(overlaps) >= 5
     assert np.all(np.diff(overlaps) <= 0.01 * task.total())
     assert overlaps[-1] < 0.25 * overlaps[0]
+
+
+def test_history_read_after_the_run_equals_the_records_of_each_round():
+    task = AreaTask(RECT, deadline_s=500)
+    seen = []
+    live = negotiate(task, team(2), rng=5, config=CFG, on_round=seen.append)
+    later = negotiate(task, team(2), rng=5, config=CFG)
+    assert len(later.history) == later.rounds == live.rounds
+    assert later.history == seen == live.history
+    assert later == later and later.history is later.history
+
+
+class _ReusedBuffer:
+    """A test agent that writes every offer into the same array (conceding 1 % a round)."""
+
+    def __init__(self, seat):
+        self.seat, self.buf, self.k = seat, np.zeros(5), 0
+
+    def join(self):
+        return True
+
+    def observe(self, offer, sender):
+        pass
+
+    def propose(self):
+        self.k += 1
+        mine = max(0.0, 1.0 - 0.01 * self.k)
+        self.buf[:] = [0.0, mine, 1.0 - mine, 0.0, 1.0] if self.seat == 0 else [0.0, 1.0 - mine, mine, 0.0, 1.0]
+        return self.buf
+
+    def respond(self, offer, sender):
+        return False
+
+
+def test_history_keeps_each_rounds_offer_when_an_agent_reuses_its_array():
+    task = AreaTask(RECT, deadline_s=500)
+    res = negotiate(task, team(2), agents=[_ReusedBuffer(0), _ReusedBuffer(1)], max_rounds=6)
+    r0 = [h["dims"]["r0"] for h in res.history]
+    assert res.reason == "round_limit" and len(set(r0)) == 6

@@ -281,3 +281,20 @@ def test_an_agent_may_abort_unilaterally_under_its_own_name():
     res = negotiate(task, robots, config=FAST, agents=[None, None, q])
     assert res.reason == "abort" and res.detail.startswith("r2") and "battery low" in res.detail
     assert res.rounds == 1 and not res.agreed
+
+
+@pytest.mark.parametrize("n_points", [5, 40])          # offers checked as floats, and by numpy
+def test_session_refuses_each_bad_offer_with_the_tasks_own_code_and_message(n_points):
+    pts = np.column_stack([np.arange(n_points, dtype=float), np.zeros(n_points)])
+    task = TargetPointsTask(pts)
+    good = np.full(n_points, 0.5)
+    bad = {"shape": good[:-1], "nonfinite": np.r_[good[:-1], np.inf], "bounds": np.r_[good[:-1], 2.5],
+           "words": "not numbers"}
+    for name, offer in bad.items():
+        s = joined_session(task)
+        with pytest.raises(Exception) as want:
+            task.validate(offer, 2)
+        assert not s.post(Message(MsgType.OFFER, "a", offer=offer))
+        assert (s.errors[-1]["code"], s.errors[-1]["message"]) == (want.value.code, str(want.value)), name
+    s = joined_session(task)
+    assert s.post(Message(MsgType.OFFER, "a", offer=good)) and s.offer is good
