@@ -41,10 +41,10 @@ import gymnasium as gym
 import numpy as np
 import pybullet as pb
 from gymnasium import spaces
-from pybullet_utils import bullet_client
 
 from agents.skills.arm import SEED_ARM, Arm, forward_kinematics, joint_trajectory, top_down_ik
 from agents.skills.bin_scene import SEED_INTRINSICS, SHAPES, look_at, make_shape
+from modules.bullet import DirectClient
 
 __all__ = ["BinPickEnv", "arm_urdf", "BIN_CENTRE", "BIN_SIZE"]
 
@@ -54,6 +54,14 @@ WALL_H = 0.05
 FINGER_LEN = 0.05
 MAX_OPEN = 0.045  # half-opening of the fingers (m): 9 cm stroke
 MARKER_OFFSET = np.array([0.0, 0.035, -0.075])  # magenta marker on the palm, tool frame (m)
+CHANNELS = ("rgb", "depth")
+DT = 1 / 240
+#: the gripper's collision hull in the tool frame (m): palm and both fingers at full opening
+GRIPPER_HULL = np.array([[x, y, z] for x in (-0.055, 0.055) for y in (-0.02, 0.02)
+                         for z in (-FINGER_LEN - 0.02, 0.0)])
+CLEARANCE = 0.015   # m: a skipped move keeps the gripper hull this far from every object's AABB
+REST_SPEED = 0.002  # m/s: an object slower than this (and REST_SPIN) is at rest
+REST_SPIN = 0.05    # rad/s (1.5 mm/s at the rim of a 3 cm part)
 
 
 def _origin(xyz, rpy=(0, 0, 0)) -> str:
@@ -125,6 +133,22 @@ def arm_urdf(arm: Arm = SEED_ARM) -> str:
     return "\n".join(parts)
 
 
+def _fk_batch(Q: np.ndarray, arm: Arm = SEED_ARM) -> np.ndarray:
+    """Tool poses (N, 4, 4) of :func:`agents.skills.arm.forward_kinematics` for joint
+    vectors ``Q`` (N, dof), vectorised."""
+    Q = np.asarray(Q, float)
+    T = np.broadcast_to(np.eye(4), (len(Q), 4, 4)).copy()
+    for th, l in zip(Q.T, arm.links):
+        ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(l.alpha), np.sin(l.alpha)
+        A = np.zeros((len(Q), 4, 4))
+        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, l.a * ct
+        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, l.a * st
+        A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, l.d
+        A[:, 3, 3] = 1.0
+        T = T @ A
+    return T
+
+
 class BinPickEnv(gym.Env):
     """The bin-picking cell; see the module docstring."""
 
@@ -132,8 +156,10 @@ class BinPickEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, *, shapes: tuple[str, ...] = SHAPES,
                  n_objects: int = 5, width: int = 640, height: int = 480,
-                 depth_noise: bool = True, max_attempts: int = 10, grasp_force: float = 1.0,
-                 settle_steps: int = 360) -> None:
+                 obs_size: tuple[int, int] | None = (160, 120),
+                 channels: tuple[str, ...] = ("depth",), depth_noise: bool = True,
+                 max_attempts: int = 10, grasp_force: float = 1.0, settle_steps: int = 360,
+                 fast_motion: bool = True) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         unknown = [s for s in shapes if s not in SHAPES + ("lbracket", "chamfered")]
@@ -143,6 +169,15 @@ class BinPickEnv(gym.Env):
             raise ValueError(f"n_objects must be in [1, 12], got {n_objects}")
         if width < 16 or height < 16:
             raise ValueError(f"image size must be at least 16 x 16, got {width} x {height}")
+        if obs_size is None:
+            obs_size = (width, height)
+        if (len(tuple(obs_size)) != 2 or any(int(v) != v or v < 16 for v in obs_size)):
+            raise ValueError(f"obs_size must be (width, height), integers >= 16, or None for "
+                             f"the camera's size, got {obs_size!r}")
+        if (isinstance(channels, str) or not channels or len(set(channels)) != len(channels)
+                or any(c not in CHANNELS for c in channels)):
+            raise ValueError(f"channels must be a non-empty tuple drawn from {CHANNELS}, got "
+                             f"{channels!r}")
         self.render_mode = render_mode
         self.shapes = tuple(shapes)
         self.n_objects = int(n_objects)
@@ -151,21 +186,26 @@ class BinPickEnv(gym.Env):
         self.max_attempts = int(max_attempts)
         self.grasp_force = float(grasp_force)
         self.settle_steps = int(settle_steps)
+        self.obs_width, self.obs_height = int(obs_size[0]), int(obs_size[1])
+        self.channels = tuple(c for c in CHANNELS if c in channels)
+        self.fast_motion = bool(fast_motion)
         # the seed's intrinsics, scaled if a smaller image is asked for
-        sx, sy = self.width / 640.0, self.height / 480.0
-        self.K = SEED_INTRINSICS * np.array([[sx], [sy], [1.0]])
+        self.K = self._intrinsics(self.width, self.height)
+        self.obs_K = self._intrinsics(self.obs_width, self.obs_height)
         self.near, self.far = 0.1, 2.0
         eye = np.array([BIN_CENTRE[0] - 0.10, 0.0, 0.62])
         self.cam_to_world = look_at(eye, np.array([BIN_CENTRE[0], 0.0, 0.0]))
+        oh, ow = self.obs_height, self.obs_width
+        obs = {"rgb": spaces.Box(0, 255, (oh, ow, 3), dtype=np.uint8),
+               "depth": spaces.Box(0.0, self.far, (oh, ow), dtype=np.float32)}
         self.observation_space = spaces.Dict({
-            "rgb": spaces.Box(0, 255, (self.height, self.width, 3), dtype=np.uint8),
-            "depth": spaces.Box(0.0, self.far, (self.height, self.width), dtype=np.float32),
+            **{c: obs[c] for c in self.channels},
             "intrinsics": spaces.Box(-1e4, 1e4, (3, 3), dtype=np.float32),
         })
         lo = np.array([BIN_CENTRE[0] - BIN_SIZE / 2, -BIN_SIZE / 2, 0.0, -np.pi], np.float32)
         hi = np.array([BIN_CENTRE[0] + BIN_SIZE / 2, BIN_SIZE / 2, 0.2, np.pi], np.float32)
         self.action_space = spaces.Box(lo, hi, dtype=np.float32)
-        self._bc: bullet_client.BulletClient | None = None
+        self._bc: DirectClient | None = None
         self._urdf_path: str | None = None
         self.objects: dict[int, str] = {}
         self.attempts = 0
@@ -175,8 +215,8 @@ class BinPickEnv(gym.Env):
     # --------------------------------------------------------------------------- world
     def _build(self) -> None:
         if self._bc is not None:
-            self._bc.disconnect()
-        bc = bullet_client.BulletClient(connection_mode=pb.DIRECT)
+            self._bc.close()
+        bc = DirectClient()
         self._bc = bc
         bc.setGravity(0, 0, -9.81)
         bc.setTimeStep(1 / 240)
@@ -263,8 +303,15 @@ class BinPickEnv(gym.Env):
             bc.changeDynamics(body, -1, lateralFriction=0.8, rollingFriction=0.001,
                               spinningFriction=0.001)
             self.objects[body] = name
-        for _ in range(self.settle_steps):
-            bc.stepSimulation()
+        if self.fast_motion:     # stop once everything has come to rest
+            for k in range(0, self.settle_steps, 12):
+                if k >= 120 and self._at_rest():
+                    break
+                for _ in range(min(12, self.settle_steps - k)):
+                    bc.stepSimulation()
+        else:
+            for _ in range(self.settle_steps):
+                bc.stepSimulation()
         # anything that bounced out of the bin is taken away
         for body in list(self.objects):
             p = self.object_pose(body)[:3, 3]
@@ -288,8 +335,17 @@ class BinPickEnv(gym.Env):
         T[:3, 3] = pos
         return T
 
-    def _projection(self) -> list[float]:
-        K, w, h, n, f = self.K, self.width, self.height, self.near, self.far
+    @staticmethod
+    def _intrinsics(width: int, height: int) -> np.ndarray:
+        """The seed's D435 K scaled to a ``width`` x ``height`` image."""
+        return SEED_INTRINSICS * np.array([[width / 640.0], [height / 480.0], [1.0]])
+
+    def _projection(self, K: np.ndarray | None = None, w: int | None = None,
+                    h: int | None = None) -> list[float]:
+        K = self.K if K is None else K
+        w = self.width if w is None else w
+        h = self.height if h is None else h
+        n, f = self.near, self.far
         P = np.array([[2 * K[0, 0] / w, 0, 1 - 2 * K[0, 2] / w, 0],
                       [0, 2 * K[1, 1] / h, 2 * K[1, 2] / h - 1, 0],
                       [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)],
@@ -320,22 +376,44 @@ class BinPickEnv(gym.Env):
         return {"rgb": np.ascontiguousarray(rgb), "depth": depth.astype(np.float32),
                 "segmentation": body, "depth_true": true}
 
-    def _noisy(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def _noisy(self, depth: np.ndarray, rng: np.random.Generator,
+               fx: float | None = None) -> np.ndarray:
+        fx = self.K[0, 0] if fx is None else fx
         d = depth.copy()
         right = np.pad(d, ((0, 0), (0, 1)), mode="edge")[:, 1:]
         edge = (np.abs(right - d) > 0.01) & (d > 0) & (right > 0)
         blend = rng.random(int(edge.sum()))
         d[edge] = blend * d[edge] + (1 - blend) * right[edge]         # flying pixels
         ok = d > 0
-        sigma = d[ok] ** 2 * 0.08 / (self.K[0, 0] * 0.05)
+        sigma = d[ok] ** 2 * 0.08 / (fx * 0.05)
         d[ok] += rng.normal(size=int(ok.sum())) * sigma
         d[rng.random(d.shape) < 0.005] = 0.0                           # dropouts
         return np.round(d, 3)                                          # 1 mm z16 units
 
+    def _render(self, channels: tuple[str, ...]) -> dict[str, np.ndarray]:
+        """The observation's images only: ``obs_size``, no segmentation mask, depth noise
+        from ``np_random`` when enabled."""
+        w, h = self.obs_width, self.obs_height
+        img = self._bc.getCameraImage(w, h, self._view(), self._projection(self.obs_K, w, h),
+                                      renderer=pb.ER_TINY_RENDERER,
+                                      flags=pb.ER_NO_SEGMENTATION_MASK)
+        out = {}
+        if "rgb" in channels:
+            rgb = np.reshape(np.asarray(img[2], dtype=np.uint8), (h, w, 4))[..., :3]
+            out["rgb"] = np.ascontiguousarray(rgb)
+        if "depth" in channels:
+            zbuf = np.reshape(np.asarray(img[3], dtype=np.float64), (h, w))
+            n, f = self.near, self.far
+            depth = f * n / (f - (f - n) * zbuf)
+            depth[zbuf >= 1.0] = 0.0
+            if self.depth_noise:
+                depth = self._noisy(depth, self.np_random, self.obs_K[0, 0])
+            out["depth"] = np.clip(depth, 0, self.far).astype(np.float32)
+        return out
+
     def _obs(self) -> dict[str, np.ndarray]:
-        cap = self.capture()
-        self._last_obs = {"rgb": cap["rgb"], "depth": np.clip(cap["depth"], 0, self.far),
-                          "intrinsics": self.K.astype(np.float32)}
+        self._last_obs = {**self._render(self.channels),
+                          "intrinsics": self.obs_K.astype(np.float32)}
         return self._last_obs
 
     # ------------------------------------------------------------------------ actuation
@@ -364,7 +442,10 @@ class BinPickEnv(gym.Env):
         return next(iter(sorted(common)), None)
 
     def _drive(self, q_target: np.ndarray, duration: float, finger: float | None = None) -> None:
-        traj = joint_trajectory(self._q, q_target, duration, 1 / 240)
+        self._drive_along(joint_trajectory(self._q, q_target, duration, DT), finger)
+
+    def _drive_along(self, traj: np.ndarray, finger: float | None = None) -> None:
+        """Track the joint trajectory ``traj`` (its first row is where the arm is) at 240 Hz."""
         for q in traj[1:]:
             self._bc.setJointMotorControlArray(self.robot, self.arm_joints, pb.POSITION_CONTROL,
                                                targetPositions=q.tolist(), forces=[500] * 5,
@@ -374,22 +455,136 @@ class BinPickEnv(gym.Env):
                                                    targetPositions=[finger] * 2,
                                                    forces=[25.0] * 2)
             self._bc.stepSimulation()
-            self.sim_time += 1 / 240
-        self._q = q_target.copy()
+            self.sim_time += DT
+        self._q = traj[-1].copy()
 
-    def _close_fingers(self, seconds: float = 1.0) -> None:
-        for _ in range(int(seconds * 240)):
+    def _close_fingers(self, seconds: float = 1.0, fast: bool = False) -> None:
+        """Close the fingers for ``seconds``, holding the arm. ``fast``: stop stepping once
+        the fingers and every object are at rest (checked every 12 steps); the clock still
+        advances by ``seconds``."""
+        n = int(seconds * 240)
+        for k in range(n):
+            if fast and k and k % 12 == 0 and self._fingers_at_rest() and self._at_rest():
+                for _ in range(n - k):
+                    self.sim_time += DT
+                return
             self._bc.setJointMotorControlArray(self.robot, self.fingers, pb.POSITION_CONTROL,
                                                targetPositions=[0.0, 0.0], forces=[25.0] * 2)
             self._bc.setJointMotorControlArray(self.robot, self.arm_joints, pb.POSITION_CONTROL,
                                                targetPositions=self._q.tolist(),
                                                forces=[500] * 5, positionGains=[0.3] * 5)
             self._bc.stepSimulation()
-            self.sim_time += 1 / 240
+            self.sim_time += DT
 
-    def execute_pick(self, position: np.ndarray, yaw: float, lift: float = 0.12) -> dict:
+    # ------------------------------------------------------------- fast-forwarding
+    def _hull_boxes(self, traj: np.ndarray, chunk: int = 12) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World AABBs (min, max), grown by ``CLEARANCE``, that hold the gripper hull over
+        each run of ``chunk`` consecutive configurations of ``traj`` (runs share their ends)."""
+        T = _fk_batch(traj)
+        pts = T[:, None, :3, :3] @ GRIPPER_HULL[None, :, :, None]
+        pts = pts[..., 0] + T[:, None, :3, 3]                      # (N, 8, 3)
+        out = []
+        for i in range(0, max(1, len(traj) - 1), chunk):
+            p = pts[i:i + chunk + 1].reshape(-1, 3)
+            out.append((p.min(axis=0) - CLEARANCE, p.max(axis=0) + CLEARANCE))
+        return out
+
+    def _first_contact_box(self, traj: np.ndarray, chunk: int = 12) -> int | None:
+        """Index into ``traj`` of the first run of ``chunk`` configurations whose gripper hull
+        box meets an object's AABB (pybullet's broadphase), or None when the whole move is
+        clear of every object."""
+        for k, (lo, hi) in enumerate(self._hull_boxes(traj, chunk)):
+            hits = self._bc.getOverlappingObjects(lo.tolist(), hi.tolist()) or ()
+            if any(b in self.objects for b, _ in hits):
+                return k * chunk
+        return None
+
+    def _at_rest(self) -> bool:
+        """Whether every object moves slower than ``REST_SPEED`` m/s and ``REST_SPIN``
+        rad/s."""
+        for b in self.objects:
+            v, w = self._bc.getBaseVelocity(b)
+            if max(map(abs, v)) > REST_SPEED or max(map(abs, w)) > REST_SPIN:
+                return False
+        return True
+
+    def _fingers_at_rest(self) -> bool:
+        return all(abs(st[1]) < REST_SPEED
+                   for st in self._bc.getJointStates(self.robot, self.fingers))
+
+    def _lift_is_clear(self, traj: np.ndarray, finger: float) -> bool:
+        """Whether the gripper, fingers at ``finger``, stays ``CLEARANCE`` / 3 clear of every
+        object (pybullet's exact closest points) all along ``traj``, sampled every 4 mm of tool
+        travel or finer. The arm is put back where it was, at rest."""
+        if not self.objects:
+            return True
+        tcp = _fk_batch(traj)[:, :3, 3]
+        travel = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tcp, axis=0), axis=1))]
+        picks = np.unique(np.searchsorted(travel, np.arange(0.0, travel[-1] + 0.004, 0.004)))
+        picks = picks[picks < len(traj)]
+        now = [st[0] for st in self._bc.getJointStates(self.robot, self.arm_joints)]
+        fnow = [st[0] for st in self._bc.getJointStates(self.robot, self.fingers)]
+        links = [self.palm] + self.fingers
+        clear = True
+        self._set_fingers(finger)
+        for i in picks:
+            for j, v in zip(self.arm_joints, traj[i]):
+                self._bc.resetJointState(self.robot, j, float(v))
+            if any(self._bc.getClosestPoints(self.robot, b, CLEARANCE / 3, linkIndexA=l)
+                   for b in self.objects for l in links):
+                clear = False
+                break
+        for j, v in zip(self.arm_joints + self.fingers, now + fnow):
+            self._bc.resetJointState(self.robot, j, float(v))
+        return clear
+
+    def _skip_to(self, q: np.ndarray, finger: float, steps: int) -> None:
+        """Fast-forward ``steps`` unobserved physics steps of a move that cannot touch anything
+        (checked by the caller) with the objects at rest: the arm is placed at its end
+        configuration ``q`` and the clock advances as if it had moved."""
+        self._set_arm(q)
+        self._set_fingers(finger)
+        for _ in range(steps):
+            self.sim_time += DT
+
+    def _drive_fast(self, q_target: np.ndarray, duration: float, finger: float) -> None:
+        """:meth:`_drive`, but the part of the move before the gripper could come near an
+        object is skipped (:meth:`_skip_to`) when the objects are at rest; the arm then starts
+        tracking with the trajectory's velocity one run of configurations before the first
+        possible contact, so everything that can touch is simulated."""
+        traj = joint_trajectory(self._q, q_target, duration, DT)
+        first = self._first_contact_box(traj) if self._at_rest() else 0
+        if first is None:
+            self._skip_to(q_target, finger, len(traj) - 1)
+            return
+        start = max(0, first - 12)
+        if start > 0:
+            vel = (traj[start + 1] - traj[start - 1]) / (2 * DT)
+            for j, v, w in zip(self.arm_joints, traj[start], vel):
+                self._bc.resetJointState(self.robot, j, float(v), float(w))
+            self._set_fingers(finger)
+            for _ in range(start):
+                self.sim_time += DT
+        self._drive_along(traj[start:], finger)
+
+    def _settle(self, max_steps: int) -> None:
+        """Step up to ``max_steps`` times, stopping once every object is at rest (checked every
+        12 steps): the rest of an unobserved wait changes nothing."""
+        done = 0
+        while done < max_steps and not self._at_rest():
+            for _ in range(min(12, max_steps - done)):
+                self._bc.stepSimulation()
+            done += min(12, max_steps - done)
+
+    def execute_pick(self, position: np.ndarray, yaw: float, lift: float = 0.12, *,
+                     fast: bool = False) -> dict:
         """Run one top-down pick at ``position`` (robot frame, m) with finger direction ``yaw``
-        (rad). Returns what happened (see the module docstring's ``info``)."""
+        (rad). Returns what happened (see the module docstring's ``info``).
+
+        ``fast``: fast-forward what nothing observes (see the module docstring): moves whose
+        gripper hull stays ``CLEARANCE`` clear of every object while the objects are at rest
+        are skipped, not stepped; descending, closing and lifting near objects are simulated
+        at 240 Hz as without it. ``motion_s`` counts the cell's seconds either way."""
         t0 = self.sim_time
         position = np.asarray(position, float)
         above = position + np.array([0.0, 0.0, 0.10])
@@ -401,13 +596,33 @@ class BinPickEnv(gym.Env):
             return out
         q_above, q_grasp, q_lift = (p.q for p in plans)
         # keep the roll joint continuous between the three plans
-        self._drive(q_above, 1.0, finger=MAX_OPEN)
-        self._drive(q_grasp, 0.8, finger=MAX_OPEN)
-        self._close_fingers(0.8)
+        n_close = int(0.8 * 240)
+        if not fast:
+            self._drive(q_above, 1.0, finger=MAX_OPEN)
+            self._drive(q_grasp, 0.8, finger=MAX_OPEN)
+        else:
+            self._drive_fast(q_above, 1.0, finger=MAX_OPEN)
+            down = joint_trajectory(self._q, q_grasp, 0.8, DT)
+            up = joint_trajectory(q_grasp, q_lift, 1.0, DT)
+            if (self._at_rest() and self._first_contact_box(down) is None
+                    and self._first_contact_box(up) is None):
+                # the gripper descends, closes and lifts without coming near anything
+                self._skip_to(q_lift, 0.0, len(down) - 1 + n_close + len(up) - 1)
+                out["reason"] = "no object held after lifting"
+                self._return_home(fast=True)
+                out["motion_s"] = self.sim_time - t0
+                return out
+            self._drive_fast(q_grasp, 0.8, finger=MAX_OPEN)
+        self._close_fingers(0.8, fast)
         held = self.grasp_detected()
         out["grasp_detected"] = held is not None
         out["finger_forces"] = self.finger_forces().round(3).tolist()
-        self._drive(q_lift, 1.0, finger=0.0)
+        up = joint_trajectory(self._q, q_lift, 1.0, DT)
+        if (fast and held is None and self._at_rest() and self._fingers_at_rest()
+                and self._lift_is_clear(up, 0.0)):
+            self._skip_to(q_lift, 0.0, len(up) - 1)      # lifting away from nothing
+        else:
+            self._drive_along(up, finger=0.0)
         held_after = self.grasp_detected()
         if held_after is not None:
             z = self.object_pose(held_after)[2, 3]
@@ -418,14 +633,25 @@ class BinPickEnv(gym.Env):
         if out["picked"] is None and not out["reason"]:
             out["reason"] = "no object held after lifting" if held is None else \
                 "object slipped while lifting"
-        # open and return home
+        self._return_home(fast)
+        out["motion_s"] = self.sim_time - t0
+        return out
+
+    def _return_home(self, fast: bool) -> None:
+        """Open the fingers and go home (0.6 s), then wait 0.25 s. ``fast``: when the way home
+        is clear of every object, the arm is placed at home at once and the objects are
+        stepped only until they are at rest."""
+        if fast:
+            traj = joint_trajectory(self._q, self.home, 0.6, DT)
+            if self._first_contact_box(traj) is None:
+                self._skip_to(self.home, MAX_OPEN, len(traj) - 1)
+                self._settle(len(traj) - 1 + 60)
+                return
         self._drive(self.home, 0.6, finger=MAX_OPEN)
         self._set_arm(self.home)
         self._set_fingers(MAX_OPEN)
         for _ in range(60):
             self._bc.stepSimulation()
-        out["motion_s"] = self.sim_time - t0
-        return out
 
     def marker_position(self) -> np.ndarray:
         """World position (m) of the calibration marker on the palm, from forward kinematics."""
@@ -455,7 +681,7 @@ class BinPickEnv(gym.Env):
         if a.shape != (4,) or not np.all(np.isfinite(a)):
             raise ValueError(f"action must be [x, y, z, yaw] (4 finite numbers), got {action!r}")
         a = np.clip(a, self.action_space.low, self.action_space.high)
-        info = self.execute_pick(a[:3], float(a[3]))
+        info = self.execute_pick(a[:3], float(a[3]), fast=self.fast_motion)
         self.attempts += 1
         reward = 1.0 if info["picked"] else 0.0
         terminated = len(self.objects) == 0
@@ -465,11 +691,13 @@ class BinPickEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        if self._last_obs is None:
-            return np.zeros((self.height, self.width, 3), dtype=np.uint8)
-        return self._last_obs["rgb"].copy()
+        if self._bc is None:
+            return np.zeros((self.obs_height, self.obs_width, 3), dtype=np.uint8)
+        if self._last_obs is not None and "rgb" in self._last_obs:
+            return self._last_obs["rgb"].copy()
+        return self._render(("rgb",))["rgb"]        # rgb is not observed: render it now
 
     def close(self) -> None:
         if self._bc is not None:
-            self._bc.disconnect()
+            self._bc.close()
             self._bc = None

@@ -2,6 +2,7 @@
 builder, CPG + network brains, rollouts and the search loops that evolve them."""
 
 from modules.bodies import FIXED_BODIES, fixed_body, quadruped, snake
+from modules.bullet import DirectClient, connect_direct
 from modules.brain import BrainBatch, cpg_structure, sensor_inputs
 from modules.evolve import Generation, SearchResult, evolve_bodies, evolve_brain, random_search
 from modules.genome import BrainParams, Genome, InvalidGenome, Node, Placed, layout, validate
@@ -16,9 +17,9 @@ from modules.terrain import RoughTerrain, add_heightfield, height_at, terrain_he
 
 __all__ = [
     "BRICK", "CELL", "FACES", "FIXED_BODIES", "HEAD", "JOINT", "MODULE_TYPES", "MUTATIONS",
-    "BrainBatch", "BrainParams", "Generation", "Genome", "InvalidGenome", "ModuleType", "Node",
+    "BrainBatch", "BrainParams", "DirectClient", "Generation", "Genome", "InvalidGenome", "ModuleType", "Node",
     "Placed", "Robot", "RolloutResult", "RoughTerrain", "SearchResult", "World", "apply_targets", "build",
-    "cpg_structure", "crossover", "evaluate_json", "evolve_bodies", "evolve_brain",
+    "connect_direct", "cpg_structure", "crossover", "evaluate_json", "evolve_bodies", "evolve_brain",
     "add_heightfield", "fixed_body", "head_poses", "height_at", "joint_states", "layout", "module_type", "mutate",
     "param_bounds", "param_vector", "quadruped", "random_brain", "random_genome",
     "random_params", "random_search", "read_ranges", "remove", "sensor_inputs", "simulate",

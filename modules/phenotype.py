@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as pb
 
+from modules.bullet import DirectClient
 from modules.genome import Genome, layout, validate
 from modules.parts import CELL, FACE_DIRS, HEAD, MODULE_TYPES, face_rotation
 from modules.terrain import RoughTerrain, add_heightfield, terrain_heights
@@ -79,9 +80,8 @@ class World:
 
     def __init__(self, time_step: float = TIME_STEP, friction: float = 1.0,
                  terrain: "RoughTerrain | None" = None) -> None:
-        self.client = pb.connect(pb.DIRECT)
-        if self.client < 0:
-            raise RuntimeError("pybullet could not open a DIRECT client")
+        self._conn = DirectClient()          # quiet DIRECT connect (modules.bullet)
+        self.client = self._conn.id
         self.time_step = float(time_step)
         self.friction = float(friction)
         if terrain is not None and not isinstance(terrain, RoughTerrain):
@@ -136,7 +136,7 @@ class World:
 
     def close(self) -> None:
         if not self.closed:
-            pb.disconnect(physicsClientId=self.client)
+            self._conn.close()
             self.closed = True
 
     def __enter__(self) -> "World":

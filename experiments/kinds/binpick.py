@@ -180,8 +180,10 @@ def _controller(env: BinPickEnv):
 
 def run(cfg: BinPickConfig, seed: int, log) -> dict:
     rng = np.random.default_rng(seed)
+    # the full cell: every physics step simulated (no fast-forwarding), so records do not
+    # depend on the gym defaults; images come from env.capture() at the camera's 640 x 480
     env = BinPickEnv(n_objects=max(cfg.task.clutter), shapes=tuple(SHAPES),
-                     depth_noise=cfg.task.depth_noise)
+                     depth_noise=cfg.task.depth_noise, fast_motion=False)
     env.reset(seed=int(rng.integers(2 ** 31)))
     w0 = timer()
     P, cal = calibrate(env, rng, cfg.calibration.pairs, cfg.calibration.test_pairs,

@@ -24,14 +24,41 @@ def test_passes_gymnasium_check_env(small_env):
     check_env(small_env, skip_render_check=False)
 
 
-def test_registered_id_builds_the_env_with_the_seed_intrinsics():
+def test_registered_id_observes_depth_alone_at_160_by_120_by_default():
     env = gym.make("robosphere/BinPick-v0")
     try:
         obs, info = env.reset(seed=1)
+        assert set(obs) == {"depth", "intrinsics"}
+        assert obs["depth"].shape == (120, 160) and obs["depth"].dtype == np.float32
+        np.testing.assert_allclose(obs["intrinsics"], SEED_INTRINSICS * [[0.25], [0.25], [1]])
+        assert len(info["objects"]) >= 4
+        # capture() still gives the camera's full 640 x 480 images with the seed's K
+        cap = env.unwrapped.capture()
+        assert cap["rgb"].shape == (480, 640, 3) and cap["depth"].shape == (480, 640)
+        np.testing.assert_allclose(env.unwrapped.K, SEED_INTRINSICS)
+    finally:
+        env.close()
+
+
+def test_full_observation_is_rgb_and_depth_at_the_seed_resolution():
+    env = gym.make("robosphere/BinPick-v0", obs_size=None, channels=("rgb", "depth"),
+                   n_objects=2, settle_steps=120)
+    try:
+        obs, _ = env.reset(seed=1)
         assert obs["rgb"].shape == (480, 640, 3) and obs["rgb"].dtype == np.uint8
         assert obs["depth"].shape == (480, 640) and obs["depth"].dtype == np.float32
         np.testing.assert_allclose(obs["intrinsics"], SEED_INTRINSICS)
-        assert len(info["objects"]) >= 4
+    finally:
+        env.close()
+
+
+def test_depth_only_env_passes_check_env_and_renders_rgb_on_demand():
+    env = BinPickEnv(render_mode="rgb_array", obs_size=(64, 48), n_objects=2,
+                     max_attempts=2, settle_steps=120)
+    try:
+        check_env(env, skip_render_check=False)
+        env.reset(seed=0)
+        assert env.render().shape == (48, 64, 3)
     finally:
         env.close()
 
@@ -101,13 +128,94 @@ def test_unreachable_pick_is_a_clear_result(small_env):
     assert not info["reachable"] and "unreachable grasp" in info["reason"]
 
 
+def test_fast_motion_gives_the_full_simulation_result_for_a_real_grasp():
+    # the same sphere grasp with and without fast-forwarding: picked either way, same clock
+    out = []
+    for fast in (False, True):
+        env = BinPickEnv(obs_size=(32, 24), n_objects=1, shapes=("sphere",), settle_steps=240,
+                         fast_motion=fast)
+        try:
+            env.reset(seed=4)
+            (body, _), = env.objects.items()
+            p = env.object_pose(body)[:3, 3]
+            _, reward, _, _, info = env.step(np.array([p[0], p[1], p[2] - 0.012, np.pi / 2]))
+            out.append((reward, info["picked"], info["grasp_detected"], info["motion_s"]))
+        finally:
+            env.close()
+    assert out[0][:3] == out[1][:3] == (1.0, "sphere", True)
+    assert out[0][3] == pytest.approx(out[1][3])
+
+
+def test_a_skipped_miss_leaves_the_objects_where_they_lay():
+    env = BinPickEnv(obs_size=(32, 24), n_objects=3, settle_steps=200)
+    try:
+        env.reset(seed=5)
+        before = {b: env.object_pose(b) for b in env.objects}
+        x, y = env.action_space.high[:2] - 0.005
+        _, reward, _, _, info = env.step(np.array([x, y, 0.15, 0.0]))   # high above the corner
+        assert reward == 0.0 and not info["grasp_detected"] and info["motion_s"] > 3.0
+        for b, T in before.items():
+            np.testing.assert_allclose(env.object_pose(b), T, atol=1e-4)
+        np.testing.assert_allclose(env._q, env.home)
+    finally:
+        env.close()
+
+
+def test_the_gripper_hull_holds_pybullets_collision_boxes():
+    from envs.bin_pick import CLEARANCE, GRIPPER_HULL, _fk_batch
+    env = BinPickEnv(obs_size=(32, 24), n_objects=1, settle_steps=10)
+    try:
+        env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        for q in rng.uniform(-1.5, 1.5, (20, 5)):
+            env.move_arm(q)
+            T = _fk_batch(q[None])[0]
+            np.testing.assert_allclose(T, forward_kinematics(q), atol=1e-12)
+            P = GRIPPER_HULL @ T[:3, :3].T + T[:3, 3]
+            for link in [env.palm, *env.fingers]:
+                lo, hi = env._bc.getAABB(env.robot, link)
+                assert np.all(np.asarray(lo) >= P.min(axis=0) - CLEARANCE / 5)
+                assert np.all(np.asarray(hi) <= P.max(axis=0) + CLEARANCE / 5)
+    finally:
+        env.close()
+
+
 def test_bad_arguments_are_rejected():
     with pytest.raises(ValueError, match="render_mode"):
         BinPickEnv(render_mode="human")
     with pytest.raises(ValueError, match="shapes"):
         BinPickEnv(shapes=("torus",))
+    with pytest.raises(ValueError, match="channels"):
+        BinPickEnv(channels=("normals",))
+    with pytest.raises(ValueError, match="channels"):
+        BinPickEnv(channels="depth")
+    with pytest.raises(ValueError, match="obs_size"):
+        BinPickEnv(obs_size=(8, 8))
     env = BinPickEnv(width=32, height=24, n_objects=1, settle_steps=10)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         env.step(np.array([0.4, 0.0]))
     env.close()
+
+
+def test_building_the_env_and_exiting_prints_no_banner_and_no_exit_exception():
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    code = ("import numpy as np, gymnasium as gym, envs\n"
+            "from envs.bin_pick import BinPickEnv\n"
+            "e = BinPickEnv(obs_size=(32, 24), n_objects=1, settle_steps=10)\n"
+            "e.reset(seed=0); e.reset(seed=1); e.step(e.action_space.sample()); e.close()\n"
+            "g = gym.make('robosphere/BinPick-v0', obs_size=(32, 24), n_objects=1,"
+            " settle_steps=10)\n"
+            "g.reset(seed=0)\n"                      # left open: the interpreter's exit closes it
+            "print('done')\n")
+    res = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(root)}, timeout=120)
+    out = res.stdout + res.stderr
+    assert res.returncode == 0 and "done" in out, out
+    for noise in ("argv[0]=", "TypeError", "Exception ignored", "Traceback"):
+        assert noise not in out, out
