@@ -8,15 +8,34 @@ front of the base, and objects of the seed's five shapes (``agents.skills.bin_sc
 random poses so that they settle on top of one another. An eye-to-hand depth camera with the
 seed's D435 intrinsics (640 x 480, fx=611, fy=610, cx=313, cy=231) looks down at the bin.
 
-- **Observation** (dict): ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float32 metres with 0 for
-  no data, ``intrinsics`` the 3x3 K (float32).
+- **Observation** (dict): the ``channels`` asked for — ``depth`` (H, W) float32 metres with 0
+  for no data (noisy when ``depth_noise``) and/or ``rgb`` (H, W, 3) uint8 — at
+  ``obs_size=(W, H)``, and ``intrinsics`` the 3x3 K of that image (the seed's K scaled,
+  float32). Default: ``depth`` alone at 160 x 120, rendered without a segmentation mask;
+  ``obs_size=None, channels=("rgb", "depth")`` observes the camera's full 640 x 480 images.
+  :meth:`BinPickEnv.capture` always renders RGB, depth, true depth and segmentation at the
+  camera's ``width`` x ``height`` (the ``binpick`` kind's calibration and trials use it).
 - **Action**: a top-down grasp ``[x, y, z, yaw]`` in the robot base frame (m, rad): the TCP
   goes above the point, descends, closes the fingers, lifts by 0.12 m.
 - **Reward**: 1 for a successful pick (both load cells over ``grasp_force`` N on the same object
   and the object lifted clear of the bin), else 0. A picked object is removed from the cell.
 - Episodes terminate when the bin is empty and are truncated after ``max_attempts`` attempts.
   ``info`` tells what happened: ``picked`` (shape or None), ``grasp_detected``,
-  ``finger_forces``, ``reachable``, ``reason``, ``motion_s`` (simulated seconds).
+  ``finger_forces``, ``reachable``, ``reason``, ``motion_s`` (the cell's seconds),
+  ``physics_steps`` (pybullet steps actually simulated).
+- **Fast-forwarding** (``fast_motion=True``, the default for :meth:`step`; the ``binpick`` kind
+  and :meth:`execute_pick` without ``fast`` simulate every step): motion that nothing can
+  observe is skipped. A move (home -> above, above -> grasp, the close, grasp -> lift, back
+  home) is checked before it runs: when every object is at rest (under 2 mm/s and 0.05 rad/s)
+  and the gripper's collision hull (palm and fingers, :data:`GRIPPER_HULL`) cannot come within
+  8 mm of any object along the planned path (pybullet's broadphase AABBs, then exact closest
+  points every 4 mm of travel; the arm tracks its plan to within 3 mm), the arm is placed at
+  the move's end and the clock advances by its duration without stepping. A move that can
+  touch an object is simulated at 240 Hz from just before the first possible contact (the arm
+  starts there with its planned velocity). The close stops stepping once the fingers and the
+  objects are at rest; the way home steps the objects only until they rest; ``reset`` stops
+  settling once the dropped objects rest (after at least 0.5 s). Grasp success still comes
+  only from the simulated contacts and load cells.
   ``reset(options={"include": "cone"})`` guarantees one object of that shape in the bin.
 
 Choices where the seed is silent:
@@ -59,7 +78,9 @@ DT = 1 / 240
 #: the gripper's collision hull in the tool frame (m): palm and both fingers at full opening
 GRIPPER_HULL = np.array([[x, y, z] for x in (-0.055, 0.055) for y in (-0.02, 0.02)
                          for z in (-FINGER_LEN - 0.02, 0.0)])
-CLEARANCE = 0.015   # m: a skipped move keeps the gripper hull this far from every object's AABB
+CLEARANCE = 0.015   # m: broadphase margin round the gripper hull's box (see _first_contact)
+NEAR = 0.008        # m: narrowphase: closer than this to an object counts as a possible contact
+NEAR_STEP = 0.004   # m: hull-corner travel between the configurations the narrowphase checks
 REST_SPEED = 0.002  # m/s: an object slower than this (and REST_SPIN) is at rest
 REST_SPIN = 0.05    # rad/s (1.5 mm/s at the rim of a 3 cm part)
 
@@ -211,6 +232,7 @@ class BinPickEnv(gym.Env):
         self.attempts = 0
         self._last_obs: dict | None = None
         self.sim_time = 0.0
+        self.physics_steps = 0      # pybullet steps simulated by picks so far (not skipped)
 
     # --------------------------------------------------------------------------- world
     def _build(self) -> None:
@@ -455,6 +477,7 @@ class BinPickEnv(gym.Env):
                                                    targetPositions=[finger] * 2,
                                                    forces=[25.0] * 2)
             self._bc.stepSimulation()
+            self.physics_steps += 1
             self.sim_time += DT
         self._q = traj[-1].copy()
 
@@ -474,30 +497,59 @@ class BinPickEnv(gym.Env):
                                                targetPositions=self._q.tolist(),
                                                forces=[500] * 5, positionGains=[0.3] * 5)
             self._bc.stepSimulation()
+            self.physics_steps += 1
             self.sim_time += DT
 
     # ------------------------------------------------------------- fast-forwarding
-    def _hull_boxes(self, traj: np.ndarray, chunk: int = 12) -> list[tuple[np.ndarray, np.ndarray]]:
-        """World AABBs (min, max), grown by ``CLEARANCE``, that hold the gripper hull over
-        each run of ``chunk`` consecutive configurations of ``traj`` (runs share their ends)."""
+    def _hull_corners(self, traj: np.ndarray) -> np.ndarray:
+        """World positions (N, 8, 3) of the gripper hull's corners along ``traj``."""
         T = _fk_batch(traj)
         pts = T[:, None, :3, :3] @ GRIPPER_HULL[None, :, :, None]
-        pts = pts[..., 0] + T[:, None, :3, 3]                      # (N, 8, 3)
-        out = []
-        for i in range(0, max(1, len(traj) - 1), chunk):
-            p = pts[i:i + chunk + 1].reshape(-1, 3)
-            out.append((p.min(axis=0) - CLEARANCE, p.max(axis=0) + CLEARANCE))
-        return out
+        return pts[..., 0] + T[:, None, :3, 3]
 
-    def _first_contact_box(self, traj: np.ndarray, chunk: int = 12) -> int | None:
-        """Index into ``traj`` of the first run of ``chunk`` configurations whose gripper hull
-        box meets an object's AABB (pybullet's broadphase), or None when the whole move is
-        clear of every object."""
-        for k, (lo, hi) in enumerate(self._hull_boxes(traj, chunk)):
-            hits = self._bc.getOverlappingObjects(lo.tolist(), hi.tolist()) or ()
-            if any(b in self.objects for b, _ in hits):
-                return k * chunk
-        return None
+    def _first_contact(self, traj: np.ndarray, openings: tuple[float, ...] = (MAX_OPEN,),
+                       chunk: int = 12) -> int | None:
+        """Index into ``traj`` of the first configuration at which the gripper (fingers at any
+        of ``openings``) could touch an object, or None when the whole move is clear.
+
+        Broadphase: the hull's box over each run of ``chunk`` configurations, grown by
+        ``CLEARANCE``, against the objects' AABBs (pybullet's ``getOverlappingObjects``).
+        Narrowphase, for a run the broadphase flags: pybullet's closest points between the
+        gripper and the flagged objects within ``NEAR`` m at configurations no more than
+        ``NEAR_STEP`` m of hull-corner travel apart (the arm's measured deviation from its
+        planned path while tracking is under 3 mm, well inside ``NEAR - NEAR_STEP / 2``).
+        The arm and fingers are put back as they were, velocities included."""
+        if not self.objects:
+            return None
+        pts = self._hull_corners(traj)
+        saved = None
+        try:
+            for i in range(0, max(1, len(traj) - 1), chunk):
+                p = pts[i:i + chunk + 1].reshape(-1, 3)
+                lo, hi = p.min(axis=0) - CLEARANCE, p.max(axis=0) + CLEARANCE
+                hits = self._bc.getOverlappingObjects(lo.tolist(), hi.tolist()) or ()
+                bodies = sorted({b for b, _ in hits if b in self.objects})
+                if not bodies:
+                    continue
+                if saved is None:
+                    saved = self._bc.getJointStates(self.robot, self.arm_joints + self.fingers)
+                seg = pts[i:i + chunk + 1]
+                travel = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(seg, axis=0),
+                                                             axis=2).max(axis=1))]
+                picks = np.unique(np.r_[np.searchsorted(travel, np.arange(0, travel[-1], NEAR_STEP)),
+                                        len(seg) - 1])
+                for k in picks:
+                    for j, v in zip(self.arm_joints, traj[i + k]):
+                        self._bc.resetJointState(self.robot, j, float(v))
+                    for w in openings:
+                        self._set_fingers(w)
+                        if any(self._bc.getClosestPoints(self.robot, b, NEAR) for b in bodies):
+                            return i + int(k)
+            return None
+        finally:
+            if saved is not None:
+                for j, st in zip(self.arm_joints + self.fingers, saved):
+                    self._bc.resetJointState(self.robot, j, st[0], st[1])
 
     def _at_rest(self) -> bool:
         """Whether every object moves slower than ``REST_SPEED`` m/s and ``REST_SPIN``
@@ -511,32 +563,6 @@ class BinPickEnv(gym.Env):
     def _fingers_at_rest(self) -> bool:
         return all(abs(st[1]) < REST_SPEED
                    for st in self._bc.getJointStates(self.robot, self.fingers))
-
-    def _lift_is_clear(self, traj: np.ndarray, finger: float) -> bool:
-        """Whether the gripper, fingers at ``finger``, stays ``CLEARANCE`` / 3 clear of every
-        object (pybullet's exact closest points) all along ``traj``, sampled every 4 mm of tool
-        travel or finer. The arm is put back where it was, at rest."""
-        if not self.objects:
-            return True
-        tcp = _fk_batch(traj)[:, :3, 3]
-        travel = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tcp, axis=0), axis=1))]
-        picks = np.unique(np.searchsorted(travel, np.arange(0.0, travel[-1] + 0.004, 0.004)))
-        picks = picks[picks < len(traj)]
-        now = [st[0] for st in self._bc.getJointStates(self.robot, self.arm_joints)]
-        fnow = [st[0] for st in self._bc.getJointStates(self.robot, self.fingers)]
-        links = [self.palm] + self.fingers
-        clear = True
-        self._set_fingers(finger)
-        for i in picks:
-            for j, v in zip(self.arm_joints, traj[i]):
-                self._bc.resetJointState(self.robot, j, float(v))
-            if any(self._bc.getClosestPoints(self.robot, b, CLEARANCE / 3, linkIndexA=l)
-                   for b in self.objects for l in links):
-                clear = False
-                break
-        for j, v in zip(self.arm_joints + self.fingers, now + fnow):
-            self._bc.resetJointState(self.robot, j, float(v))
-        return clear
 
     def _skip_to(self, q: np.ndarray, finger: float, steps: int) -> None:
         """Fast-forward ``steps`` unobserved physics steps of a move that cannot touch anything
@@ -553,7 +579,7 @@ class BinPickEnv(gym.Env):
         tracking with the trajectory's velocity one run of configurations before the first
         possible contact, so everything that can touch is simulated."""
         traj = joint_trajectory(self._q, q_target, duration, DT)
-        first = self._first_contact_box(traj) if self._at_rest() else 0
+        first = self._first_contact(traj) if self._at_rest() else 0
         if first is None:
             self._skip_to(q_target, finger, len(traj) - 1)
             return
@@ -574,6 +600,7 @@ class BinPickEnv(gym.Env):
         while done < max_steps and not self._at_rest():
             for _ in range(min(12, max_steps - done)):
                 self._bc.stepSimulation()
+                self.physics_steps += 1
             done += min(12, max_steps - done)
 
     def execute_pick(self, position: np.ndarray, yaw: float, lift: float = 0.12, *,
@@ -585,12 +612,13 @@ class BinPickEnv(gym.Env):
         gripper hull stays ``CLEARANCE`` clear of every object while the objects are at rest
         are skipped, not stepped; descending, closing and lifting near objects are simulated
         at 240 Hz as without it. ``motion_s`` counts the cell's seconds either way."""
-        t0 = self.sim_time
+        t0, n0 = self.sim_time, self.physics_steps
         position = np.asarray(position, float)
         above = position + np.array([0.0, 0.0, 0.10])
         plans = [top_down_ik(p, yaw) for p in (above, position, position + [0, 0, lift])]
         out = {"picked": None, "grasp_detected": False, "finger_forces": [0.0, 0.0],
-               "reachable": all(p.reachable for p in plans), "reason": "", "motion_s": 0.0}
+               "reachable": all(p.reachable for p in plans), "reason": "", "motion_s": 0.0,
+               "physics_steps": 0}
         if not out["reachable"]:
             out["reason"] = next(p.reason for p in plans if not p.reachable)
             return out
@@ -604,13 +632,16 @@ class BinPickEnv(gym.Env):
             self._drive_fast(q_above, 1.0, finger=MAX_OPEN)
             down = joint_trajectory(self._q, q_grasp, 0.8, DT)
             up = joint_trajectory(q_grasp, q_lift, 1.0, DT)
-            if (self._at_rest() and self._first_contact_box(down) is None
-                    and self._first_contact_box(up) is None):
+            closing = tuple(np.linspace(MAX_OPEN, 0.0, 12))       # 4 mm apart
+            if (self._at_rest() and self._first_contact(down) is None
+                    and self._first_contact(down[-1:], closing) is None
+                    and self._first_contact(up, (0.0,)) is None):
                 # the gripper descends, closes and lifts without coming near anything
                 self._skip_to(q_lift, 0.0, len(down) - 1 + n_close + len(up) - 1)
                 out["reason"] = "no object held after lifting"
                 self._return_home(fast=True)
                 out["motion_s"] = self.sim_time - t0
+                out["physics_steps"] = self.physics_steps - n0
                 return out
             self._drive_fast(q_grasp, 0.8, finger=MAX_OPEN)
         self._close_fingers(0.8, fast)
@@ -619,7 +650,7 @@ class BinPickEnv(gym.Env):
         out["finger_forces"] = self.finger_forces().round(3).tolist()
         up = joint_trajectory(self._q, q_lift, 1.0, DT)
         if (fast and held is None and self._at_rest() and self._fingers_at_rest()
-                and self._lift_is_clear(up, 0.0)):
+                and self._first_contact(up, (0.0,)) is None):
             self._skip_to(q_lift, 0.0, len(up) - 1)      # lifting away from nothing
         else:
             self._drive_along(up, finger=0.0)
@@ -635,6 +666,7 @@ class BinPickEnv(gym.Env):
                 "object slipped while lifting"
         self._return_home(fast)
         out["motion_s"] = self.sim_time - t0
+        out["physics_steps"] = self.physics_steps - n0
         return out
 
     def _return_home(self, fast: bool) -> None:
@@ -643,7 +675,8 @@ class BinPickEnv(gym.Env):
         stepped only until they are at rest."""
         if fast:
             traj = joint_trajectory(self._q, self.home, 0.6, DT)
-            if self._first_contact_box(traj) is None:
+            opening = tuple(np.linspace(0.0, MAX_OPEN, 7))        # the fingers open on the way
+            if self._first_contact(traj, opening) is None:
                 self._skip_to(self.home, MAX_OPEN, len(traj) - 1)
                 self._settle(len(traj) - 1 + 60)
                 return
@@ -652,6 +685,7 @@ class BinPickEnv(gym.Env):
         self._set_fingers(MAX_OPEN)
         for _ in range(60):
             self._bc.stepSimulation()
+            self.physics_steps += 1
 
     def marker_position(self) -> np.ndarray:
         """World position (m) of the calibration marker on the palm, from forward kinematics."""
