@@ -14,7 +14,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator
 
-from experiments.plotting import pyplot
+from experiments.plotting import by_seed, colour, figure, per_seed_summaries, save, seed_band, seed_bars
 from experiments.registry import ExperimentConfig, Kind, register
 from negotiation.bargain1d import concession_bargain, equilibrium_bargain, equilibrium_shares
 
@@ -56,26 +56,31 @@ def run(cfg: Bargain1DConfig, seed: int, log) -> dict:
 
 
 def plot(runs, out_dir: Path) -> list[Path]:
-    """Each mover's demand over the rounds, and final shares against the SPE shares."""
-    plt = pyplot()
-
+    """Each mover's demand over the rounds (mean over seeds with a 95 % band), and final shares
+    against the SPE shares (mean bar, 95 % error bar, seed dots); runs overlaid, one colour each."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    fig, (ax1, ax2) = figure(1, 2, figsize=(10, 4))
     width = 0.8 / max(len(runs), 1)
     for i, run_ in enumerate(runs):
-        seed = run_.records[0]["seed"] if run_.records else 0
-        recs = run_.records_of(seed)
-        for mover, marker in ((0, "o"), (1, "s")):
-            pts = [(r["round"], r["demand"]) for r in recs if r["proposer"] == mover]
-            if pts:
-                xs, ys = zip(*pts)
-                ax1.plot(xs, ys, marker=marker, label=f"{run_.label}: mover {mover + 1}")
-        summary = run_.summary or {}
-        if "shares" in summary:
+        c = colour(i)
+        seeds = by_seed(run_.records)
+        for mover, (marker, ls) in ((0, ("o", "-")), (1, ("s", "--"))):
+            xs, ys = [], []
+            for recs in seeds.values():
+                pts = [(r["round"], r["demand"]) for r in recs if r["proposer"] == mover]
+                if pts:
+                    xs.append([p[0] for p in pts])
+                    ys.append([p[1] for p in pts])
+            if ys:
+                seed_band(ax1, xs, ys, f"{run_.label}: mover {mover + 1}", c, marker=marker, ls=ls,
+                          ragged="truncate")
+        per = [f for f in per_seed_summaries(run_.summary).values() if "shares" in f]
+        if per:
             xs = [j + i * width for j in range(2)]
-            ax2.bar(xs, summary["shares"], width=width, label=f"{run_.label}: agreed")
-            ax2.scatter(xs, summary["spe_shares"], color="k", marker="_", s=400, zorder=3,
+            seed_bars(ax2, xs, [[f["shares"][j] for f in per] for j in range(2)], width,
+                      f"{run_.label}: agreed", c)
+            ax2.scatter(xs, per[0]["spe_shares"], color="k", marker="_", s=400, zorder=3,
                         label="subgame-perfect" if i == 0 else None)
     ax1.set_xlabel("round")
     ax1.set_ylabel("demanded share of the good")
@@ -86,11 +91,7 @@ def plot(runs, out_dir: Path) -> list[Path]:
     ax2.set_ylabel("share")
     ax2.set_title("final shares")
     ax2.legend(fontsize=7)
-    fig.tight_layout()
-    path = out_dir / "bargain1d.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return [path]
+    return [save(fig, out_dir / "bargain1d.png", dpi=100)]
 
 
 KIND = register(Kind(

@@ -40,7 +40,7 @@ from agents.skills.bin_scene import SHAPES, adds_error, make_shape
 from agents.skills.calibration import calibration_error, find_colour_centre, fit_extrinsics
 from agents.skills.link import ControllerServer, LinkClient
 from envs.bin_pick import BIN_CENTRE, BIN_SIZE, BinPickEnv
-from experiments.plotting import pyplot
+from experiments.plotting import by_seed, colour, figure, first_seed, pyplot, save, seed_bars
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 from experiments.runlog import timer
 
@@ -304,61 +304,64 @@ def run(cfg: BinPickConfig, seed: int, log) -> dict:
 
 
 def plot(runs, out_dir: Path) -> list[Path]:
-    plt = pyplot()
-
+    """Success by shape and time per stage (per-seed rates or means: mean bar, 95 % error bar,
+    seed dots; runs side by side), and the first seed's matched model over its scene cloud."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    # success by shape
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    # success by shape: each seed's rate per shape, then mean and interval over seeds
+    fig, ax = figure(figsize=(7, 3.5))
     width = 0.8 / max(1, 2 * len(runs))
     for k, run in enumerate(runs):
-        trials = [r for r in run.records if r.get("phase") == "trial"]
-        shapes = list(dict.fromkeys(r["shape"] for r in trials))
+        trials = by_seed(run.records, lambda r: r.get("phase") == "trial")
+        shapes = list(dict.fromkeys(r["shape"] for ts in trials.values() for r in ts))
         x = np.arange(len(shapes))
-        pr = [np.mean([r["pose_ok"] for r in trials if r["shape"] == s]) for s in shapes]
-        gs = [np.mean([r["success"] for r in trials if r["shape"] == s]) for s in shapes]
-        ax.bar(x + (2 * k) * width, pr, width, label=f"{run.label} pose recall")
-        ax.bar(x + (2 * k + 1) * width, gs, width, label=f"{run.label} grasp success")
+
+        def rates(key, shape):
+            return [float(np.mean([r[key] for r in ts if r["shape"] == shape]))
+                    for ts in trials.values() if any(r["shape"] == shape for r in ts)]
+        seed_bars(ax, x + (2 * k) * width, [rates("pose_ok", s) for s in shapes], width,
+                  f"{run.label} pose recall", colour(2 * k))
+        seed_bars(ax, x + (2 * k + 1) * width, [rates("success", s) for s in shapes], width,
+                  f"{run.label} grasp success", colour(2 * k + 1))
         ax.set_xticks(x + width * (len(runs) - 0.5))
         ax.set_xticklabels(shapes)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("rate")
     ax.legend(fontsize=7)
     ax.set_title("bin picking: success by shape")
-    p = out_dir / "binpick_success_by_shape.png"
-    fig.tight_layout()
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
-    # time per stage
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    paths.append(save(fig, out_dir / "binpick_success_by_shape.png", dpi=110))
+    # time per stage: each seed's mean per pick, then mean and interval over seeds
+    fig, ax = figure(figsize=(7, 3.5))
+    groups = list(STAGES) + ["total"]
+    width = 0.8 / max(1, len(runs))
     for k, run in enumerate(runs):
-        trials = [r for r in run.records if r.get("phase") == "trial"]
+        trials = by_seed(run.records, lambda r: r.get("phase") == "trial")
         if not trials:
             continue
-        vals = [np.mean([r.get(f"wall_{s}_s", 0.0) for r in trials]) if s != "motion"
-                else np.mean([r["motion_s"] for r in trials]) for s in STAGES]
-        left = 0.0
-        for s, v in zip(STAGES, vals):
-            ax.barh(k, v, left=left, label=s if k == 0 else None)
-            left += v
-    ax.set_yticks(range(len(runs)))
-    ax.set_yticklabels([r.label for r in runs])
-    ax.set_xlabel("seconds per pick (motion: simulated arm time)")
-    ax.legend(fontsize=7, ncol=5, loc="upper center", bbox_to_anchor=(0.5, 1.25))
-    p = out_dir / "binpick_time_per_stage.png"
-    fig.tight_layout()
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
-    # matched model over the scene cloud
+        per_seed = []
+        for ts in trials.values():
+            v = [np.mean([r.get(f"wall_{s}_s", 0.0) for r in ts]) if s != "motion"
+                 else np.mean([r["motion_s"] for r in ts]) for s in STAGES]
+            per_seed.append([float(x) for x in v] + [float(sum(v))])
+        seed_bars(ax, np.arange(len(groups)) + k * width, [list(col) for col in zip(*per_seed)],
+                  width, run.label, colour(k))
+    ax.set_xticks(np.arange(len(groups)) + width * (len(runs) - 1) / 2)
+    ax.set_xticklabels(groups)
+    ax.set_ylabel("seconds per pick")
+    ax.set_title("time per stage (motion: simulated arm time)")
+    ax.legend(fontsize=7)
+    paths.append(save(fig, out_dir / "binpick_time_per_stage.png", dpi=110))
+    # matched model over the scene cloud: a one-seed picture
     for run in runs:
-        ov = next((r["overlay"] for r in run.records if "overlay" in r), None)
-        if ov is None:
+        seed = first_seed(run)
+        with_ov = [r for r in run.records if "overlay" in r]
+        rec = next((r for r in with_ov if r.get("seed", seed) == seed), with_ov[0] if with_ov else None)
+        if rec is None:
             continue
+        ov, seed = rec["overlay"], rec.get("seed", seed)
         s, m = np.array(ov["scene"]), np.array(ov["model"])
-        fig = plt.figure(figsize=(9, 4))
+        fig = pyplot().figure(figsize=(9, 4))
         for j, (a, b) in enumerate(((0, 1), (0, 2))):
             ax = fig.add_subplot(1, 2, j + 1)
             ax.scatter(s[:, a], s[:, b], s=2, c="0.6", label="scene cloud")
@@ -369,12 +372,8 @@ def plot(runs, out_dir: Path) -> list[Path]:
             if b == 1:
                 ax.invert_yaxis()
         fig.axes[0].legend(fontsize=7)
-        fig.suptitle(f"{run.label}: PPF pose overlaid on the scene")
-        p = out_dir / f"binpick_overlay_{run.label}.png".replace("/", "_")
-        fig.tight_layout()
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        paths.append(p)
+        fig.suptitle(f"{run.label}: PPF pose overlaid on the scene (seed {seed})")
+        paths.append(save(fig, out_dir / f"binpick_overlay_{run.label}.png".replace("/", "_"), dpi=110))
     return paths
 
 

@@ -59,7 +59,8 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ecosystem import Ecosystem, settings_from_dict
-from experiments.plotting import pyplot
+from experiments.plotting import colour, first_seed, pyplot, seed_band
+from experiments.plotting import save as save_figure
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 from experiments.runlog import timer
 
@@ -239,7 +240,8 @@ def plot(runs, out_dir: Path) -> list[Path]:
     """population.png (population and mean energy), births_deaths.png (cumulative births,
     deaths, miscarriages), bank.png (organ-bank stock and modules in robots), diversity.png,
     lineage.png (who descends from whom, by birth tick), gallery.png (the bodies with the most
-    children, top view of their modules)."""
+    children, top view of their modules). Curves are the mean over seeds with a 95 % band, one
+    colour per run; lineage and gallery are one-seed pictures (the first run's first seed)."""
     plt = pyplot()
 
     out_dir = Path(out_dir)
@@ -247,20 +249,22 @@ def plot(runs, out_dir: Path) -> list[Path]:
     paths: list[Path] = []
 
     def save(fig, name):
-        p = out_dir / name
-        fig.tight_layout()
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save_figure(fig, out_dir / name, dpi=90))
 
+    def band(ax, run_, key, label, c, **kw):
+        per = _periodic(run_)
+        if per:
+            xs = [[r["tick"] for r in rs] for rs in per.values()]
+            ys = [[key(r) for r in rs] for rs in per.values()]
+            seed_band(ax, xs, ys, label, c, **kw)
+
+    multi = len(runs) > 1
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-    for run_ in runs:
-        for seed, rs in _periodic(run_).items():
-            t = [r["tick"] for r in rs]
-            lab = f"{run_.label} seed {seed}"
-            ax1.plot(t, [r["population"] for r in rs], label=lab)
-            ax2.plot(t, [r["mean_energy"] for r in rs], label=lab)
-            ax2.plot(t, [r["max_energy"] for r in rs], ls=":", lw=0.8)
+    for i, run_ in enumerate(runs):
+        c = colour(i)
+        band(ax1, run_, lambda r: r["population"], run_.label, c)
+        band(ax2, run_, lambda r: r["mean_energy"], run_.label, c)
+        band(ax2, run_, lambda r: r["max_energy"], None, c, ls=":", lw=0.8, alpha=0.1)
     ax1.set_ylabel("population")
     ax2.set_ylabel("energy, J (mean; dotted: max)")
     ax2.set_xlabel("tick")
@@ -269,12 +273,12 @@ def plot(runs, out_dir: Path) -> list[Path]:
     save(fig, "population.png")
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    for run_ in runs:
-        for seed, rs in _periodic(run_).items():
-            t = [r["tick"] for r in rs]
-            ax.plot(t, [r["births"] for r in rs], label=f"births (seed {seed})")
-            ax.plot(t, [r["deaths"] for r in rs], ls="--", label=f"deaths (seed {seed})")
-            ax.plot(t, [r["miscarriages"] for r in rs], ls=":", label=f"miscarriages ({seed})")
+    for i, run_ in enumerate(runs):
+        pre = f"{run_.label}: " if multi else ""
+        c = [colour(3 * i), colour(3 * i + 1), colour(3 * i + 2)]
+        band(ax, run_, lambda r: r["births"], f"{pre}births", c[0])
+        band(ax, run_, lambda r: r["deaths"], f"{pre}deaths", c[1], ls="--")
+        band(ax, run_, lambda r: r["miscarriages"], f"{pre}miscarriages", c[2], ls=":")
     ax.set_xlabel("tick")
     ax.set_ylabel("cumulative count")
     ax.legend(fontsize=7)
@@ -282,13 +286,12 @@ def plot(runs, out_dir: Path) -> list[Path]:
     save(fig, "births_deaths.png")
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    for run_ in runs:
-        for seed, rs in _periodic(run_).items():
-            t = [r["tick"] for r in rs]
-            ax.plot(t, [r["bank_modules"] for r in rs], label=f"organ bank (seed {seed})")
-            ax.plot(t, [r["world_modules"] for r in rs], ls="--", label=f"in robots ({seed})")
-            ax.plot(t, [r["bank_modules"] + r["world_modules"] for r in rs], ls=":", c="k",
-                    lw=0.8)
+    for i, run_ in enumerate(runs):
+        pre = f"{run_.label}: " if multi else ""
+        band(ax, run_, lambda r: r["bank_modules"], f"{pre}organ bank", colour(2 * i))
+        band(ax, run_, lambda r: r["world_modules"], f"{pre}in robots", colour(2 * i + 1), ls="--")
+        band(ax, run_, lambda r: r["bank_modules"] + r["world_modules"], None, "k", ls=":", lw=0.8,
+             band=False)
     ax.set_xlabel("tick")
     ax.set_ylabel("modules (dotted: total, constant)")
     ax.legend(fontsize=7)
@@ -296,17 +299,18 @@ def plot(runs, out_dir: Path) -> list[Path]:
     save(fig, "bank.png")
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    for run_ in runs:
-        for seed, rs in _periodic(run_).items():
-            ax.plot([r["tick"] for r in rs], [r["diversity"] for r in rs], label=f"seed {seed}")
+    for i, run_ in enumerate(runs):
+        band(ax, run_, lambda r: r["diversity"], run_.label, colour(i))
     ax.set_xlabel("tick")
     ax.set_ylabel("morphology diversity")
+    ax.set_title("morphology diversity")
     ax.legend(fontsize=7)
     save(fig, "diversity.png")
 
+    # one-seed pictures: the lineage and the gallery of the first run's first seed
     run0 = runs[0]
-    seeds = sorted(_periodic(run0))
-    seed = seeds[0] if seeds else None
+    seeds = list(_periodic(run0))
+    seed = first_seed(run0) if first_seed(run0) in seeds else (seeds[0] if seeds else None)
     births = _events(run0, "birth", seed)
     deaths = {r["id"]: r for r in _events(run0, "death", seed)}
     last = max([r["tick"] for r in run0.records if "tick" in r and r.get("seed") == seed],
@@ -322,7 +326,8 @@ def plot(runs, out_dir: Path) -> list[Path]:
                 ax.plot([b["tick"], b["tick"]], [ypos[p], y], c="tab:orange", lw=0.6, alpha=0.7)
     ax.set_xlabel("tick")
     ax.set_ylabel("individual (birth order)")
-    ax.set_title("lineage: lifetimes (blue: born of parents, grey: initial) and parent links")
+    ax.set_title(f"lineage (seed {seed}): lifetimes (blue: born of parents, grey: initial) and "
+                 "parent links", fontsize=9)
     save(fig, "lineage.png")
 
     kids: dict[int, int] = {}
@@ -351,7 +356,8 @@ def plot(runs, out_dir: Path) -> list[Path]:
                      fontsize=7)
     if not ranked:
         axes[0].set_axis_off()
-    fig.suptitle("most successful bodies (oblique top view; gold head, blue joint, red brick)",
+    fig.suptitle(f"most successful bodies, seed {seed} (oblique top view; gold head, blue joint, "
+                 "red brick)",
                  fontsize=9)
     save(fig, "gallery.png")
     return paths

@@ -34,7 +34,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from evolution import make_evaluator
-from experiments.plotting import pyplot
+from experiments.plotting import by_seed, first_seed, pyplot, save, seed_band
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 from experiments.runlog import timer
 
@@ -185,9 +185,10 @@ def _finals(runs) -> list[dict]:
 
 
 def plot(runs, out_dir: Path) -> list[Path]:
-    """fitness.png (best and mean speed vs evaluations per method), best_body.png (the
-    fastest body found, one box per module), gait.png (head trajectories of each method's
-    best robot, top view)."""
+    """fitness.png (best and mean speed vs evaluations per method: mean over seeds with a 95 %
+    band), best_body.png (the fastest body found over all seeds, one box per module; its seed
+    in the title), gait.png (head trajectories of each method's best robot, top view, of each
+    run's first seed)."""
     plt = pyplot()
 
     out_dir = Path(out_dir)
@@ -195,52 +196,57 @@ def plot(runs, out_dir: Path) -> list[Path]:
     paths = []
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    seen = set()
-    for run_ in runs:
+    multi = len(runs) > 1
+    ls_of = ["-", "-.", (0, (5, 1)), (0, (1, 1))]
+    for i, run_ in enumerate(runs):
         gens = [r for r in run_.records if "generation" in r]
-        keys = sorted({(r["seed"], r["method"]) for r in gens})
-        for seed, method in keys:
-            rs = [r for r in gens if r["seed"] == seed and r["method"] == method]
-            x = [r["evaluations"] for r in rs]
+        methods = list(dict.fromkeys(r["method"] for r in gens))
+        for method in methods:
+            per = by_seed(gens, lambda r, m=method: r["method"] == m)
+            xs = [[r["evaluations"] for r in rs] for rs in per.values()]
             c = _COLORS.get(method, None)
-            lab = f"{method} best" if method not in seen else None
-            ax.plot(x, [r["best_speed"] for r in rs], color=c, lw=1.8, label=lab)
-            ax.plot(x, [r["mean_speed"] for r in rs], color=c, lw=0.9, ls="--", alpha=0.7,
-                    label=f"{method} generation mean" if method not in seen else None)
-            seen.add(method)
+            pre = f"{run_.label}: " if multi else ""
+            seed_band(ax, xs, [[r["best_speed"] for r in rs] for rs in per.values()],
+                      f"{pre}{method} best", c, lw=1.8, ls=ls_of[i % len(ls_of)], ragged="hold")
+            seed_band(ax, xs, [[r["mean_speed"] for r in rs] for rs in per.values()],
+                      f"{pre}{method} generation mean", c, lw=0.9, ls="--", alpha=0.1)
     ax.set_xlabel("evaluations")
     ax.set_ylabel("forward speed (m/s)")
     ax.set_title("locomotion: best-so-far and generation-mean speed")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    p = out_dir / "fitness.png"
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save(fig, out_dir / "fitness.png", dpi=100))
 
     finals = _finals(runs)
     if finals:
         best = max(finals, key=lambda r: r["best_speed"])
         paths.append(_draw_body(best, out_dir / "best_body.png"))
+        # a one-seed picture: each run's first seed
         fig, ax = plt.subplots(figsize=(6, 5))
-        for r in finals:
-            tr = np.asarray(r["trajectory"], dtype=float)
-            if tr.size:
-                ax.plot(tr[:, 0], tr[:, 1], color=_COLORS.get(r["method"]), lw=1.2,
-                        label=f"{r['method']} (seed {r['seed']}): {r['best_speed']:.3f} m/s")
-                ax.plot(tr[-1, 0], tr[-1, 1], "o", color=_COLORS.get(r["method"]), ms=4)
+        shown = []
+        for run_ in runs:
+            fs = [r for r in run_.records if r.get("final")]
+            if not fs:
+                continue
+            seed = first_seed(run_)
+            seed = seed if any(r["seed"] == seed for r in fs) else fs[0]["seed"]
+            shown.append(f"{run_.label} seed {seed}" if multi else f"seed {seed}")
+            for r in fs:
+                if r["seed"] != seed:
+                    continue
+                tr = np.asarray(r["trajectory"], dtype=float)
+                if tr.size:
+                    ax.plot(tr[:, 0], tr[:, 1], color=_COLORS.get(r["method"]), lw=1.2,
+                            label=f"{r['method']}: {r['best_speed']:.3f} m/s")
+                    ax.plot(tr[-1, 0], tr[-1, 1], "o", color=_COLORS.get(r["method"]), ms=4)
         ax.set_xlabel("x, forward (m)")
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title("gait: head trajectory of each method's best robot")
+        ax.set_title(f"gait ({', '.join(shown)}): head trajectory of each method's best robot",
+                     fontsize=9)
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-        fig.tight_layout()
-        p = out_dir / "gait.png"
-        fig.savefig(p, dpi=100)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save(fig, out_dir / "gait.png", dpi=100))
     return paths
 
 
@@ -274,10 +280,7 @@ def _draw_body(final: dict, path: Path) -> Path:
               fontsize=7, loc="upper left")
     ax.set_title(f"best body ({final['method']}, seed {final['seed']}): "
                  f"{g.num_modules} modules, {final['best_speed']:.3f} m/s", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=100)
 
 
 KIND = register(Kind(

@@ -38,7 +38,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from experiments.plotting import pyplot
+from experiments.plotting import by_seed, colour, first_seed, per_seed_summaries, pyplot, save, seed_band, seed_bars
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 
 METHODS = ("negotiation", "equal_split", "auction", "cbba", "centralized")
@@ -308,9 +308,20 @@ def _colours():
     return [tuple(c / 255 for c in col) for col in ROBOT_COLOURS]
 
 
+def _progress_band(ax, samples, method, key, label, c, **kw) -> None:
+    """``key`` over mission time for ``method``: mean over seeds with a 95 % band (a seed that
+    finished holds its final value)."""
+    per = by_seed(samples, lambda r: r["method"] == method)
+    if per:
+        seed_band(ax, [[s["t"] for s in ss] for ss in per.values()],
+                  [[s[key] for s in ss] for ss in per.values()], label, c, ragged="hold", **kw)
+
+
 def plot(runs, out_dir: Path) -> list[Path]:
-    """Per run: the map with each robot's area and trajectory for every method; progress over
-    time per method; energy per robot per method."""
+    """Per run: the map with each robot's area and trajectory for every method (the run's first
+    seed, a one-seed picture); progress over time per method (mean over seeds with a 95 %
+    band); energy per robot per method (mean bar, 95 % error bar, seed dots). With several runs,
+    ``progress.png`` overlays every run's progress bands (one colour per run and method)."""
     plt = pyplot()
     from matplotlib.patches import Polygon as MplPolygon, Rectangle
 
@@ -318,11 +329,13 @@ def plot(runs, out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     cols = _colours()
+    overlay: list[tuple] = []
     for run_ in runs:
         if not run_.records:
             continue
-        seed = run_.records[0]["seed"]
-        recs = run_.records_of(seed)
+        seed = first_seed(run_)
+        recs = [r for r in run_.records if r.get("seed") == seed]
+        all_samples = [r for r in run_.records if r.get("type") == "sample"]
         cfg = run_.config or {}
         mission = cfg.get("mission", "mission")
         maps = [r for r in recs if r.get("type") == "map"]
@@ -333,6 +346,7 @@ def plot(runs, out_dir: Path) -> list[Path]:
         names = list(dict.fromkeys(n for r in recs if r.get("type") == "sample" for n in r["pos"]))
         colour = {n: cols[i % len(cols)] for i, n in enumerate(names)}
         tag = f"{run_.label}_seed{seed}".replace("/", "_")
+        run_tag = f"{run_.label}".replace("/", "_")
         # 1. map, areas, trajectories
         fig, axes = plt.subplots(1, len(methods), figsize=(4.2 * len(methods), 4.4), squeeze=False)
         for ax, m in zip(axes[0], methods):
@@ -376,51 +390,46 @@ def plot(runs, out_dir: Path) -> list[Path]:
             ax.set_aspect("equal")
             ax.set_title(m)
         axes[0][0].legend(fontsize=7, loc="upper right")
-        fig.suptitle(f"{mission}: areas / objects and trajectories (x = failure)")
-        fig.tight_layout()
-        p = out_dir / f"{tag}_map.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        paths.append(p)
+        fig.suptitle(f"{mission} (seed {seed}): areas / objects and trajectories (x = failure)")
+        paths.append(save(fig, out_dir / f"{tag}_map.png", dpi=90))
         # 2. progress over time
         key, ylabel = {"search_and_rescue": ("victims_found", "victims found"),
                        "cooperative_mapping": ("coverage", "coverage (share of coverable cells)"),
                        "cooperative_transport": ("delivered", "objects delivered")}.get(mission, ("coverage", "coverage"))
         fig, ax = plt.subplots(figsize=(6, 4))
-        for m in methods:
-            samples = [r for r in recs if r.get("type") == "sample" and r["method"] == m]
-            ax.plot([s["t"] for s in samples], [s[key] for s in samples], label=m,
-                    lw=2.2 if m == "negotiation" else 1.4)
+        for j, m in enumerate(methods):
+            _progress_band(ax, all_samples, m, key, m, colour(j), lw=2.2 if m == "negotiation" else 1.4)
+            overlay.append((run_, mission, key, ylabel, m, all_samples))
         ax.set_xlabel("mission time, s")
         ax.set_ylabel(ylabel)
         ax.set_title(f"{mission}: progress per method")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        p = out_dir / f"{tag}_progress.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        paths.append(p)
-        # 3. energy per robot
-        summ = run_.summary or {}
-        per = summ.get("energy_j_by_method") or {}
-        if "per_seed" in summ and str(seed) in summ["per_seed"]:
-            per = summ["per_seed"][str(seed)].get("energy_j_by_method", per)
+        paths.append(save(fig, out_dir / f"{run_tag}_progress.png", dpi=90))
+        # 3. energy per robot: each seed's figure, mean bar + interval + seed dots
+        per = [f.get("energy_j_by_method") or {} for f in per_seed_summaries(run_.summary).values()]
+        per = [e for e in per if e]
         if per:
             fig, ax = plt.subplots(figsize=(6, 4))
-            ms = list(per)
+            ms = list(dict.fromkeys(m for e in per for m in e))
             width = 0.8 / max(len(ms), 1)
             for j, m in enumerate(ms):
-                ax.bar(np.arange(len(names)) + j * width, [per[m].get(n, 0.0) / 1000 for n in names], width, label=m)
+                vals = [[e[m][n] / 1000 for e in per if m in e and n in e[m]] for n in names]
+                seed_bars(ax, np.arange(len(names)) + j * width, vals, width, m, colour(j))
             ax.set_xticks(np.arange(len(names)) + 0.4 - width / 2)
             ax.set_xticklabels(names)
             ax.set_ylabel("energy, kJ")
             ax.set_title(f"{mission}: energy per robot")
             ax.legend(fontsize=8)
-            fig.tight_layout()
-            p = out_dir / f"{tag}_energy.png"
-            fig.savefig(p, dpi=90)
-            plt.close(fig)
-            paths.append(p)
+            paths.append(save(fig, out_dir / f"{run_tag}_energy.png", dpi=90))
+    if len(runs) > 1 and overlay:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        for k, (run_, mission, key, _, m, samples) in enumerate(overlay):
+            _progress_band(ax, samples, m, key, f"{run_.label} ({mission}): {m}", colour(k))
+        ax.set_xlabel("mission time, s")
+        ax.set_ylabel(" / ".join(dict.fromkeys(o[3] for o in overlay)))
+        ax.set_title("progress per run and method")
+        ax.legend(fontsize=7)
+        paths.append(save(fig, out_dir / "progress.png", dpi=90))
     return paths
 
 

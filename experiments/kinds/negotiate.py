@@ -61,7 +61,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from experiments.plotting import pyplot
+from experiments.plotting import by_seed, colour, figure, first_seed, pyplot, save, seed_band
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 
 TASK_DATA = {"area": "polygon", "foraging": "objects", "target_points": "points",
@@ -397,8 +397,8 @@ def aggregate(cfg: NegotiateConfig, per_seed: dict[int, dict]) -> dict:
     return {"by_task_type": by_task_type(per_seed)}
 
 
-def _seed_records(run_) -> tuple[list[dict], dict | None]:
-    seed = run_.records[0]["seed"] if run_.records else 0
+def _seed_records(run_, seed=None) -> tuple[list[dict], dict | None]:
+    seed = first_seed(run_) if seed is None else seed
     recs = [r for r in run_.records if r.get("seed") == seed]
     rounds = [r for r in recs if not r.get("final")]
     final = next((r for r in recs if r.get("final")), None)
@@ -406,38 +406,40 @@ def _seed_records(run_) -> tuple[list[dict], dict | None]:
 
 
 def plot(runs, out_dir: Path) -> list[Path]:
-    """Per run: claimed dims and utilities over the rounds per robot; the final partition."""
-    plt = pyplot()
-
+    """Per robot: claimed dims and utilities over the rounds (mean over seeds with a 95 % band;
+    a seed that agreed earlier holds its agreed offer); runs overlaid, one colour per run and
+    robot. Per run: the final partition of its first seed (a one-seed picture)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax1, ax2) = figure(1, 2, figsize=(11, 4))
+    k = 0
     for run_ in runs:
-        rounds, _ = _seed_records(run_)
-        if not rounds:
+        per = by_seed(run_.records, lambda r: not r.get("final") and "dims" in r)
+        if not per:
             continue
-        names = list(rounds[0]["dims"])
+        names = list(dict.fromkeys(n for rs in per.values() for r in rs for n in r["dims"]))
+        pre = f"{run_.label}: " if len(runs) > 1 else ""
         for n in names:
-            xs = [r["round"] for r in rounds]
-            pre = f"{run_.label}: " if len(runs) > 1 else ""
-            ax1.plot(xs, [r["dims"][n] for r in rounds], marker=".", label=f"{pre}{n}")
-            ax2.plot(xs, [r["utilities"][n] for r in rounds], marker=".", label=f"{pre}{n}")
+            have = [rs for rs in per.values() if n in rs[0]["dims"]]
+            xs = [[r["round"] for r in rs] for rs in have]
+            c = colour(k)
+            k += 1
+            seed_band(ax1, xs, [[r["dims"][n] for r in rs] for rs in have], f"{pre}{n}", c,
+                      marker=".", ragged="hold")
+            seed_band(ax2, xs, [[r["utilities"][n] for r in rs] for rs in have], f"{pre}{n}", c,
+                      marker=".", ragged="hold")
     ax1.set(xlabel="round (offer)", ylabel="dim of the robot's part in the offer", title="offer dimensions")
     ax2.set(xlabel="round (offer)", ylabel="utility of the robot's part", title="utilities")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    p = out_dir / "negotiate_rounds.png"
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save(fig, out_dir / "negotiate_rounds.png", dpi=100))
     for run_ in runs:
-        _, final = _seed_records(run_)
         cfg = NegotiateConfig.model_validate(run_.config)
+        seed = first_seed(run_) if run_.records else cfg.seeds[0]
+        _, final = _seed_records(run_, seed)
         p = out_dir / f"negotiate_partition_{run_.label}.png"
-        seed = run_.records[0]["seed"] if run_.records else cfg.seeds[0]
         _draw_partition(cfg, None if final is None else final.get("offer"), p, title=run_.label, seed=seed)
         paths.append(p)
     return paths
@@ -484,11 +486,10 @@ def _draw_partition(cfg: NegotiateConfig, offer, path: Path, title: str = "", se
                    edgecolor="k", label=r.name, zorder=5)
     ax.set_aspect("equal")
     ax.set(xlabel="x (m)", ylabel="y (m)",
-           title=f"{title} {task.type}: " + ("agreed partition" if x is not None else "no agreement"))
+           title=f"{title} {task.type} (seed {seed}): "
+           + ("agreed partition" if x is not None else "no agreement"))
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
 
 
 KIND = register(Kind(name="negotiate", schema=NegotiateConfig, run=run, plot=plot, aggregate=aggregate,

@@ -50,7 +50,7 @@ from agents.skills.evopose_scenes import (
 )
 from experiments.kinds._pose_methods import MissingPeer, solve_cma, solve_pnp_known
 from evolution.tracking import Techniques
-from experiments.plotting import pyplot
+from experiments.plotting import by_seed, colour, figure, save, seed_band, seed_bars
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 from experiments.runlog import timer
 
@@ -325,9 +325,9 @@ def run(cfg: PoseConfig, seed: int, log) -> dict:
 
 
 def plot(runs, out_dir: Path) -> list[Path]:
-    """Static success rate per method and model; tracking rotation error per frame."""
-    plt = pyplot()
-
+    """Per run: static success rate per method and model (each seed's rate: mean bar, 95 % error
+    bar, seed dots); tracking rotation error per frame per method (geometric mean over seeds
+    with a 95 % band on log10 values)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -336,41 +336,36 @@ def plot(runs, out_dir: Path) -> list[Path]:
         if recs:
             methods = sorted({r["method"] for r in recs})
             models = sorted({r["model"] for r in recs})
-            fig, ax = plt.subplots(figsize=(7, 4))
+            per = by_seed(recs)
+            fig, ax = figure(figsize=(7, 4))
             wdt = 0.8 / max(1, len(methods))
             for i, m in enumerate(methods):
-                rates = [np.mean([r["success"] for r in recs if r["method"] == m and r["model"] == mo] or [0])
-                         for mo in models]
-                ax.bar(np.arange(len(models)) + i * wdt, rates, wdt, label=m)
+                rates = [[float(np.mean(ok)) for ok in
+                          ([r["success"] for r in rs if r["method"] == m and r["model"] == mo]
+                           for rs in per.values()) if ok] for mo in models]
+                seed_bars(ax, np.arange(len(models)) + i * wdt, rates, wdt, m, colour(i))
             ax.set_xticks(np.arange(len(models)) + 0.4 - wdt / 2)
             ax.set_xticklabels(models)
             ax.set_ylabel("success rate")
             ax.set_ylim(0, 1.05)
             ax.legend(fontsize=7)
             ax.set_title(f"static pose: {run_.label}")
-            p = out_dir / f"{run_.label}_static_success.png"
-            fig.tight_layout()
-            fig.savefig(p, dpi=100)
-            plt.close(fig)
-            paths.append(p)
+            paths.append(save(fig, out_dir / f"{run_.label}_static_success.png", dpi=100))
         trecs = [r for r in run_.records if r.get("part") == "tracking"]
         if trecs:
-            fig, ax = plt.subplots(figsize=(7, 4))
-            for m in sorted({r["method"] for r in trecs}):
-                for s in sorted({r["seed"] for r in trecs}):
-                    rr = [r for r in trecs if r["method"] == m and r["seed"] == s]
-                    ax.semilogy([r["frame"] for r in rr], [max(r["rot_err_deg"], 1e-3) for r in rr],
-                                label=f"{m} s{s}")
+            fig, ax = figure(figsize=(7, 4))
+            for i, m in enumerate(sorted({r["method"] for r in trecs})):
+                per = by_seed(trecs, lambda r, m=m: r["method"] == m)
+                seed_band(ax, [[r["frame"] for r in rr] for rr in per.values()],
+                          [[max(r["rot_err_deg"], 1e-3) for r in rr] for rr in per.values()],
+                          m, colour(i), log=True)
+            ax.set_yscale("log")
             ax.axhline(5.0, color="k", lw=0.5, ls="--")
             ax.set_xlabel("frame")
             ax.set_ylabel("rotation error, deg")
             ax.legend(fontsize=7)
             ax.set_title(f"tracking: {run_.label}")
-            p = out_dir / f"{run_.label}_tracking_error.png"
-            fig.tight_layout()
-            fig.savefig(p, dpi=100)
-            plt.close(fig)
-            paths.append(p)
+            paths.append(save(fig, out_dir / f"{run_.label}_tracking_error.png", dpi=100))
     return paths
 
 

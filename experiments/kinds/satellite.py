@@ -43,7 +43,7 @@ from experiments.kinds._satellite_sim import (
     phase_reference,
     render_corners,
 )
-from experiments.plotting import pyplot
+from experiments.plotting import by_seed, colour, first_seed, pyplot, save, seed_band
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 from experiments.runlog import timer
 
@@ -289,7 +289,9 @@ def run(cfg: SatelliteConfig, seed: int, log) -> dict:
 
 
 def plot(runs, out_dir: Path) -> list[Path]:
-    """Pose error over time (phases marked) and the 3-D approach trajectory, per run."""
+    """Per run: pose error over time per method (geometric mean over seeds with a 95 % band on
+    log10 values; phases marked from the first seed's first method) and the 3-D approach
+    trajectory of the first seed (a one-seed picture)."""
     plt = pyplot()
 
     out_dir = Path(out_dir)
@@ -298,17 +300,20 @@ def plot(runs, out_dir: Path) -> list[Path]:
     for run_ in runs:
         recs = run_.records
         methods = sorted({r["method"] for r in recs})
-        seeds = sorted({r["seed"] for r in recs})
+        if not methods:
+            continue
+        seed0 = first_seed(run_)
         fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        for mth in methods:
-            for s in seeds:
-                rr = [r for r in recs if r["method"] == mth and r["seed"] == s]
-                if not rr:
-                    continue
-                tt = [r["t"] for r in rr]
-                axes[0].semilogy(tt, [max(r["rot_err_deg"], 1e-3) for r in rr], lw=0.8, label=f"{mth} s{s}")
-                axes[1].semilogy(tt, [max(r["trans_err_rel"], 1e-5) for r in rr], lw=0.8)
-        first = [r for r in recs if r["method"] == methods[0] and r["seed"] == seeds[0]]
+        for i, mth in enumerate(methods):
+            per = by_seed(recs, lambda r, m=mth: r["method"] == m)
+            tt = [[r["t"] for r in rr] for rr in per.values()]
+            seed_band(axes[0], tt, [[max(r["rot_err_deg"], 1e-3) for r in rr] for rr in per.values()],
+                      mth, colour(i), log=True, lw=0.8)
+            seed_band(axes[1], tt, [[max(r["trans_err_rel"], 1e-5) for r in rr] for rr in per.values()],
+                      None, colour(i), log=True, lw=0.8)
+        for ax in axes:
+            ax.set_yscale("log")
+        first = [r for r in recs if r["method"] == methods[0] and r["seed"] == seed0]
         for i in range(1, len(first)):
             if first[i]["phase"] != first[i - 1]["phase"]:
                 for ax in axes:
@@ -318,25 +323,21 @@ def plot(runs, out_dir: Path) -> list[Path]:
         axes[1].axhline(0.05, color="k", lw=0.5, ls="--")
         axes[0].set_ylabel("rotation error, deg")
         axes[1].set_ylabel("translation error / range")
-        axes[1].set_xlabel("time, s")
+        axes[1].set_xlabel(f"time, s (phases: seed {seed0}, {methods[0]})")
         axes[0].legend(fontsize=7)
         axes[0].set_title(f"satellite relative navigation: {run_.label}")
-        fig.tight_layout()
-        p = out_dir / f"{run_.label}_pose_error.png"
-        fig.savefig(p, dpi=100)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(save(fig, out_dir / f"{run_.label}_pose_error.png", dpi=100))
 
         fig = plt.figure(figsize=(7, 6))
         ax = fig.add_subplot(projection="3d")
+        mine = [r for r in recs if r["seed"] == seed0]
         for mth in methods:
-            for s in seeds:
-                rr = [r for r in recs if r["method"] == mth and r["seed"] == s]
-                if rr:
-                    ax.plot([r["y"] for r in rr], [r["x"] for r in rr], [r["z"] for r in rr], lw=1,
-                            label=f"{mth} s{s} (true)")
+            rr = [r for r in mine if r["method"] == mth]
+            if rr:
+                ax.plot([r["y"] for r in rr], [r["x"] for r in rr], [r["z"] for r in rr], lw=1,
+                        label=f"{mth} (true)")
         ax.scatter([0], [0], [0], color="k", marker="*", s=80, label="target")
-        xyz = np.array([[r["y"], r["x"], r["z"]] for r in recs] + [[0.0, 0.0, 0.0]])
+        xyz = np.array([[r["y"], r["x"], r["z"]] for r in mine] + [[0.0, 0.0, 0.0]])
         span = np.maximum(xyz.max(axis=0) - xyz.min(axis=0), 1.0)
         span = np.maximum(span, 0.25 * span.max())  # keep a flat orbit-plane path readable
         ax.set_box_aspect(tuple(span / span.max()))  # equal metres in the orbit plane
@@ -344,12 +345,8 @@ def plot(runs, out_dir: Path) -> list[Path]:
         ax.set_ylabel("R-bar x, m")
         ax.set_zlabel("orbit normal z, m")
         ax.legend(fontsize=6)
-        ax.set_title("approach trajectory (LVLH)")
-        p = out_dir / f"{run_.label}_trajectory.png"
-        fig.tight_layout()
-        fig.savefig(p, dpi=100)
-        plt.close(fig)
-        paths.append(p)
+        ax.set_title(f"approach trajectory (LVLH), seed {seed0}")
+        paths.append(save(fig, out_dir / f"{run_.label}_trajectory.png", dpi=100))
     return paths
 
 

@@ -108,3 +108,104 @@ def test_capture_sees_saved_figures(tmp_path):
     with capture() as got:
         plotting.save(fig, tmp_path / "a.png")
     assert "a.png" in got and (tmp_path / "a.png").exists()
+
+
+# -- the kinds' default figures draw bands over seeds ----------------------------------------
+
+def _run(records, summary=None, config=None, label="r"):
+    return SimpleNamespace(records=records, summary=summary, config=config or {}, label=label,
+                           meta={}, path=None)
+
+
+def _plot(kind_plot, runs, tmp_path):
+    with capture() as figs:
+        paths = kind_plot(runs, tmp_path)
+    assert paths and all(p.exists() for p in paths)
+    return figs
+
+
+def test_bargain1d_bands_and_error_bars_over_seeds(tmp_path):
+    from experiments.kinds.bargain1d import plot
+
+    recs, per = [], {}
+    for s in range(3):
+        for k in range(4):
+            recs.append({"seed": s, "round": k, "proposer": k % 2, "demand": 0.9 - 0.1 * k - 0.01 * s})
+        per[str(s)] = {"shares": [0.6 + 0.01 * s, 0.4 - 0.01 * s], "spe_shares": [0.6, 0.4]}
+    figs = _plot(plot, [_run(recs, {"per_seed": per}, {"seeds": [0, 1, 2]})], tmp_path)
+    fig = figs["bargain1d.png"]
+    assert _bands(fig) == 2 and _errorbars(fig) == 1
+    # one seed: no band, no error bar
+    one = [r for r in recs if r["seed"] == 0]
+    figs = _plot(plot, [_run(one, per["0"], {"seeds": [0]})], tmp_path)
+    assert _bands(figs["bargain1d.png"]) == 0 and _errorbars(figs["bargain1d.png"]) == 0
+
+
+def test_pose_and_satellite_bands_over_seeds(tmp_path):
+    from experiments.kinds.pose import plot as pose_plot
+    from experiments.kinds.satellite import plot as sat_plot
+
+    rng = np.random.default_rng(0)
+    recs = []
+    for s in range(3):
+        for m in ("evopose", "cma"):
+            for mo in ("cube", "sat"):
+                recs += [{"seed": s, "part": "static", "method": m, "model": mo,
+                          "success": bool(rng.random() < 0.7)} for _ in range(4)]
+            recs += [{"seed": s, "part": "tracking", "method": m, "frame": f,
+                      "rot_err_deg": float(rng.uniform(0.5, 5))} for f in range(6 + s)]
+    figs = _plot(pose_plot, [_run(recs, label="p")], tmp_path)
+    assert _errorbars(figs["p_static_success.png"]) == 2
+    assert _bands(figs["p_tracking_error.png"]) == 2
+
+    srecs = [{"seed": s, "method": m, "t": float(t), "phase": "reach" if t < 3 else "hold",
+              "rot_err_deg": float(rng.uniform(1, 9)), "trans_err_rel": float(rng.uniform(0.01, 0.1)),
+              "x": float(t), "y": 0.5 * t, "z": 0.0}
+             for s in range(2) for m in ("evopose", "cma") for t in range(6)]
+    figs = _plot(sat_plot, [_run(srecs, config={"seeds": [0, 1]}, label="s")], tmp_path)
+    assert _bands(figs["s_pose_error.png"]) == 4
+    assert "seed 0" in figs["s_trajectory.png"].axes[0].get_title()
+
+
+def test_ecosystem_and_locomotion_bands_and_overlay(tmp_path):
+    from experiments.kinds.ecosystem import plot as eco_plot
+    from experiments.kinds.locomotion import plot as loco_plot
+
+    def eco(off):
+        return [{"seed": s, "tick": t, "population": 10 + t + s + off, "mean_energy": 5.0 + s,
+                 "max_energy": 9.0 + s, "births": t, "deaths": t // 2 + s, "miscarriages": s,
+                 "bank_modules": 20 - t, "world_modules": 30 + t, "diversity": 0.5 + 0.1 * s}
+                for s in range(3) for t in range(0, 50, 10)]
+    runs = [_run(eco(0), config={"seeds": [0, 1, 2]}, label="a"), _run(eco(5), label="b")]
+    figs = _plot(eco_plot, runs, tmp_path)
+    assert _bands(figs["population.png"]) == 6           # 2 runs x (population, mean, max energy)
+    assert _bands(figs["diversity.png"]) == 2
+    assert "seed 0" in figs["lineage.png"].axes[0].get_title()
+    lines = figs["diversity.png"].axes[0].get_lines()
+    assert lines[0].get_color() != lines[1].get_color()   # one colour per run
+
+    gens = [{"seed": s, "method": m, "generation": g, "evaluations": 8 * (g + 1),
+             "best_speed": 0.1 * g + 0.01 * s, "mean_speed": 0.05 * g}
+            for s in range(2) for m in ("coevolution", "random") for g in range(4 + s)]
+    figs = _plot(loco_plot, [_run(gens)], tmp_path)
+    assert _bands(figs["fitness.png"]) == 4
+
+
+def test_binpick_and_team_mission_bars_over_seeds(tmp_path):
+    from experiments.kinds.binpick import STAGES, plot as bin_plot
+    from experiments.kinds.team_mission.plots import _completion
+
+    trials = [{"seed": s, "phase": "trial", "shape": sh, "pose_ok": (s + k) % 3 > 0,
+               "success": (s + k) % 2 == 0, "motion_s": 2.0 + s,
+               **{f"wall_{st}_s": 0.1 * (s + 1) for st in STAGES if st != "motion"}}
+              for s in range(3) for sh in ("cube", "cyl") for k in range(3)]
+    figs = _plot(bin_plot, [_run(trials, label="b")], tmp_path)
+    assert _errorbars(figs["binpick_success_by_shape.png"]) == 2
+    assert _errorbars(figs["binpick_time_per_stage.png"]) == 1
+
+    per = {str(s): {"completion_s": {"negotiation": 100.0 + s, "auction": 130.0 + 2 * s}} for s in range(3)}
+    runs = [_run([], {"per_seed": per}, label="x"), _run([], {"per_seed": per}, label="y")]
+    plt = plotting.pyplot()
+    with capture() as figs:
+        assert _completion(plt, runs, tmp_path) is not None
+    assert _errorbars(figs["completion.png"]) == 2

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.plotting import pyplot
+from experiments.plotting import colour, per_seed_summaries, pyplot, save, seed_bars
 
 LABEL_COLOURS = {"travel": "0.75", "work": "tab:green", "skill": "tab:purple", "wait": "tab:orange",
                  "idle": "white"}
@@ -24,7 +24,7 @@ def _first_seed(run_):
     return seed0, summ
 
 
-def _assignment(plt, summ, out_dir: Path) -> Path | None:
+def _assignment(plt, summ, out_dir: Path, seed0=0) -> Path | None:
     asg = summ.get("assignment", {})
     robots = list(asg)
     cells, jobs_order = {}, []
@@ -57,13 +57,9 @@ def _assignment(plt, summ, out_dir: Path) -> Path | None:
     ax.set_xticks(range(len(jobs_order)), jobs_order, rotation=35, ha="right", fontsize=8)
     ax.set_yticks(range(len(robots)), robots)
     fig.colorbar(im, ax=ax, label="log10 expected time of the job alone (s)")
-    ax.set_title("negotiation: who took what (red box) and why — each robot's price of each job from\n"
+    ax.set_title(f"negotiation (seed {seed0}): who took what (red box) and why — each robot's price of each job from\n"
                  "speed, rough-terrain speed, footprint, payload and measured skill figures", fontsize=9)
-    fig.tight_layout()
-    p = out_dir / "assignment.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return save(fig, out_dir / "assignment.png", dpi=110)
 
 
 def _map(plt, recs, out_dir: Path, seed0) -> Path | None:
@@ -106,11 +102,7 @@ def _map(plt, recs, out_dir: Path, seed0) -> Path | None:
     axes[0][0].legend(fontsize=6, loc="upper right")
     fig.suptitle(f"team mission in the task world (seed {seed0}): job sites (square survey, star inspect, "
                  "triangle pick, diamond carry), trajectories", fontsize=9)
-    fig.tight_layout()
-    p = out_dir / "map.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    return p
+    return save(fig, out_dir / "map.png", dpi=90)
 
 
 def _timeline(plt, recs, summ, out_dir: Path, seed0) -> Path | None:
@@ -141,50 +133,55 @@ def _timeline(plt, recs, summ, out_dir: Path, seed0) -> Path | None:
         ax.set_yticks(range(len(names)), names, fontsize=7)
         ax.set_title(f"{m.replace('_', ' ')}: done at " + (f"{c:.0f} s" if c else "— (incomplete)"), fontsize=8)
     axes[-1, 0].set_xlabel(f"mission time (s), seed {seed0}; red x = a job that failed or was skipped")
+    fig.suptitle(f"timeline per robot (seed {seed0})", fontsize=9)
     handles = [plt.Rectangle((0, 0), 1, 1, color=v, ec="k") for k, v in LABEL_COLOURS.items() if k != "idle"]
     axes[0, 0].legend(handles, [k for k in LABEL_COLOURS if k != "idle"], fontsize=7, loc="lower right", ncols=4)
-    fig.tight_layout()
-    p = out_dir / "timeline.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return save(fig, out_dir / "timeline.png", dpi=110)
 
 
 def _completion(plt, runs, out_dir: Path) -> Path | None:
-    rows: dict[str, list[float]] = {}
+    per_run = []
     for run_ in runs:
-        summ = run_.summary or {}
-        per = summ.get("per_seed", {str(s): summ for s in [0]}) if "per_seed" in summ else {"0": summ}
-        for s in per.values():
-            for m, v in (s.get("completion_s") or {}).items() if isinstance(s.get("completion_s"), dict) else []:
+        rows: dict[str, list[float]] = {}
+        for f in per_seed_summaries(run_.summary).values():
+            comp = f.get("completion_s")
+            for m, v in (comp.items() if isinstance(comp, dict) else []):
                 if v is not None:
                     rows.setdefault(m, []).append(v)
-    if not rows:
+        if rows:
+            per_run.append((run_, rows))
+    if not per_run:
         return None
-    fig, ax = plt.subplots(figsize=(6.5, 3.2))
-    ms = list(rows)
-    means = [np.mean(rows[m]) for m in ms]
-    ax.bar(range(len(ms)), means, color=["tab:red" if m == "negotiation" else "0.6" for m in ms])
-    for k, m in enumerate(ms):
-        ax.scatter(np.full(len(rows[m]), k), rows[m], color="k", s=10, zorder=3)
+    ms = list(dict.fromkeys(m for _, rows in per_run for m in rows))
+    fig, ax = plt.subplots(figsize=(max(6.5, 1.2 * len(ms) * len(per_run)), 3.2))
+    width = 0.8 / len(per_run)
+    for k, (run_, rows) in enumerate(per_run):
+        x = np.arange(len(ms)) + k * width - 0.4 + width / 2
+        if len(per_run) == 1:
+            c = ["tab:red" if m == "negotiation" else "0.6" for m in ms]
+        else:
+            c = colour(k)
+        seed_bars(ax, x, [rows.get(m, []) for m in ms], width,
+                  run_.label if len(per_run) > 1 else None, c)
     ax.set_xticks(range(len(ms)), [m.replace("_", " ") for m in ms], fontsize=8)
     ax.set_ylabel("mission completion (s)")
-    ax.set_title("completion per method, executed in the task world (bars: mean; dots: seeds)", fontsize=9)
-    fig.tight_layout()
-    p = out_dir / "completion.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    ax.set_title("completion per method, executed in the task world "
+                 "(bars: mean; error bars: 95 % CI; dots: seeds)", fontsize=9)
+    if len(per_run) > 1:
+        ax.legend(fontsize=7)
+    return save(fig, out_dir / "completion.png", dpi=110)
 
 
 def plot(runs, out_dir: Path) -> list[Path]:
-    """assignment.png, map.png, timeline.png (first seed of the first run) and completion.png."""
+    """assignment.png, map.png, timeline.png (one-seed pictures: the first seed of the first run,
+    named in their titles) and completion.png (per method and run: mean over seeds, 95 % error
+    bar, seed dots)."""
     plt = pyplot()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     run_ = runs[0]
     seed0, summ = _first_seed(run_)
     recs = [r for r in run_.records if r.get("seed", seed0) == seed0]
-    paths = [_assignment(plt, summ, out_dir), _map(plt, recs, out_dir, seed0),
+    paths = [_assignment(plt, summ, out_dir, seed0), _map(plt, recs, out_dir, seed0),
              _timeline(plt, recs, summ, out_dir, seed0), _completion(plt, runs, out_dir)]
     return [p for p in paths if p is not None]
