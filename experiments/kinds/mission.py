@@ -38,7 +38,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from experiments.plotting import by_seed, colour, first_seed, per_seed_summaries, pyplot, save, seed_band, seed_bars
+from experiments.plotting import by_seed, first_seed, per_seed_summaries, pyplot, save, seed_band, seed_bars
+from experiments.plotting import colour as cycle_colour
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 
 METHODS = ("negotiation", "equal_split", "auction", "cbba", "centralized")
@@ -398,7 +399,7 @@ def plot(runs, out_dir: Path) -> list[Path]:
                        "cooperative_transport": ("delivered", "objects delivered")}.get(mission, ("coverage", "coverage"))
         fig, ax = plt.subplots(figsize=(6, 4))
         for j, m in enumerate(methods):
-            _progress_band(ax, all_samples, m, key, m, colour(j), lw=2.2 if m == "negotiation" else 1.4)
+            _progress_band(ax, all_samples, m, key, m, cycle_colour(j), lw=2.2 if m == "negotiation" else 1.4)
             overlay.append((run_, mission, key, ylabel, m, all_samples))
         ax.set_xlabel("mission time, s")
         ax.set_ylabel(ylabel)
@@ -414,7 +415,7 @@ def plot(runs, out_dir: Path) -> list[Path]:
             width = 0.8 / max(len(ms), 1)
             for j, m in enumerate(ms):
                 vals = [[e[m][n] / 1000 for e in per if m in e and n in e[m]] for n in names]
-                seed_bars(ax, np.arange(len(names)) + j * width, vals, width, m, colour(j))
+                seed_bars(ax, np.arange(len(names)) + j * width, vals, width, m, cycle_colour(j))
             ax.set_xticks(np.arange(len(names)) + 0.4 - width / 2)
             ax.set_xticklabels(names)
             ax.set_ylabel("energy, kJ")
@@ -424,7 +425,7 @@ def plot(runs, out_dir: Path) -> list[Path]:
     if len(runs) > 1 and overlay:
         fig, ax = plt.subplots(figsize=(7, 4.5))
         for k, (run_, mission, key, _, m, samples) in enumerate(overlay):
-            _progress_band(ax, samples, m, key, f"{run_.label} ({mission}): {m}", colour(k))
+            _progress_band(ax, samples, m, key, f"{run_.label} ({mission}): {m}", cycle_colour(k))
         ax.set_xlabel("mission time, s")
         ax.set_ylabel(" / ".join(dict.fromkeys(o[3] for o in overlay)))
         ax.set_title("progress per run and method")

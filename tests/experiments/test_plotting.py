@@ -209,3 +209,23 @@ def test_binpick_and_team_mission_bars_over_seeds(tmp_path):
     with capture() as figs:
         assert _completion(plt, runs, tmp_path) is not None
     assert _errorbars(figs["completion.png"]) == 2
+
+
+def test_mission_progress_bands_energy_bars_and_one_seed_map(tmp_path):
+    from experiments.kinds.mission import plot
+
+    recs, per = [], {}
+    for s in range(3):
+        recs.append({"seed": s, "type": "map", "width": 10, "height": 8, "drop_zone": [0, 0, 1, 1],
+                     "obstacles": [], "objects": [], "victims": [[2.0, 3.0]]})
+        for m in ("negotiation", "auction"):
+            recs += [{"seed": s, "type": "sample", "method": m, "t": float(t), "victims_found": t // 2,
+                      "pos": {"a": [t, 1.0], "b": [1.0, t]}} for t in range(5 + s)]
+        per[str(s)] = {"energy_j_by_method": {m: {"a": 1000.0 + s, "b": 2000.0 - s}
+                                              for m in ("negotiation", "auction")}}
+    run_ = _run(recs, {"per_seed": per}, {"mission": "search_and_rescue", "seeds": [0, 1, 2]}, "m")
+    figs = _plot(plot, [run_, _run(recs, {"per_seed": per}, run_.config, "n")], tmp_path)
+    assert _bands(figs["m_progress.png"]) == 2
+    assert _errorbars(figs["m_energy.png"]) == 2
+    assert _bands(figs["progress.png"]) == 4              # two runs overlaid
+    assert "seed 0" in figs["m_seed0_map.png"]._suptitle.get_text()
