@@ -5,7 +5,11 @@
 ``robosphere plot RUN_DIR... [--out DIR]``, ``robosphere show RUN_DIR``, ``robosphere list``.
 
 Bad input exits with status 2 and one message on stderr, no traceback; Ctrl-C (or SIGTERM)
-marks the run ``interrupted`` and exits with 130.
+marks the run ``interrupted`` and exits with 130. :func:`main` installs its own SIGINT and
+SIGTERM handlers before it reads the config, whatever the process inherited: a shell that
+starts a background job (``make test &``, nohup, some CI runners) hands it SIGINT *ignored*,
+and Python keeps an inherited "ignore", so without this Ctrl-C would be lost. A run
+directory's ``meta.json`` with status ``running`` therefore means the handlers are in place.
 """
 
 from __future__ import annotations
@@ -211,13 +215,27 @@ COMMANDS = {"run": cmd_run, "resume": cmd_resume, "plot": cmd_plot, "show": cmd_
             "list": cmd_list}
 
 
-def _sigterm(signum, frame):  # pragma: no cover - exercised through subprocess tests
+def _interrupt(signum, frame):  # pragma: no cover - exercised through subprocess tests
     raise KeyboardInterrupt
+
+
+def _install_handlers() -> dict[int, object]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt from now on; returns the previous handlers.
+
+    Only possible in the main thread (``signal.signal`` refuses elsewhere): a CLI called from
+    another thread keeps the handlers it has."""
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, _interrupt)
+        except ValueError:  # not the main thread
+            break
+    return previous
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _sigterm)
+    previous = _install_handlers()
     try:
         return COMMANDS[args.command](args)
     except ConfigError as exc:
@@ -228,7 +246,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

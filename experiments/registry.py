@@ -18,26 +18,80 @@ import os
 import pkgutil
 import sys
 import tempfile
+import types
+import typing
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 if TYPE_CHECKING:  # pragma: no cover
     from experiments.runlog import RunData, SeedLog
 
 
-class ExperimentConfig(BaseModel):
+#: most seeds one run may cover, and the largest seed (a 32-bit unsigned integer, which every
+#: random-number library robosphere uses accepts)
+MAX_SEEDS = 100_000
+MAX_SEED = 2**32 - 1
+
+
+def _bool_for_number(annotation: Any, value: Any) -> bool:
+    """True when ``value`` holds a TOML boolean where ``annotation`` wants a number.
+
+    pydantic's lax mode reads ``true`` as 1 for ``int`` and ``float`` fields; a config that
+    says ``steps = true`` is a wrong type, not one step. Looks into lists, tuples, dicts and
+    optionals; a field whose annotation allows ``bool`` itself is left alone.
+    """
+    if annotation in (int, float):
+        return isinstance(value, bool)
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return _bool_for_number(args[0], value)
+    if origin in (typing.Union, types.UnionType):
+        if isinstance(value, bool):
+            return bool not in args and any(a in (int, float) for a in args)
+        return any(_bool_for_number(a, value) for a in args
+                   if typing.get_origin(a) in (list, tuple, set, frozenset, dict))
+    if origin in (list, set, frozenset) and isinstance(value, (list, tuple)) and args:
+        return any(_bool_for_number(args[0], v) for v in value)
+    if origin is tuple and isinstance(value, (list, tuple)) and args:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return any(_bool_for_number(args[0], v) for v in value)
+        return any(_bool_for_number(a, v) for a, v in zip(args, value))
+    if origin is dict and isinstance(value, dict) and len(args) == 2:
+        return any(_bool_for_number(args[1], v) for v in value.values())
+    return False
+
+
+class _ConfigModel(BaseModel):
+    """What every config table shares: unknown keys are errors, numbers are finite, and a
+    boolean is not a number."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_numbers(cls, v: Any, info: ValidationInfo) -> Any:
+        field = cls.model_fields.get(info.field_name or "")
+        if field is not None and _bool_for_number(field.annotation, v):
+            raise ValueError("a number is required here, not a boolean (true/false)")
+        return v
+
+
+class ExperimentConfig(_ConfigModel):
     """Keys every config has. Kinds subclass this and add their own typed fields.
 
     ``seeds`` is the list of seeds the run covers; a bare integer ``N`` in TOML means
-    ``[0, ..., N-1]``. Unknown keys are rejected (``extra="forbid"``), at every nesting level
-    for sub-models that derive from :class:`StrictModel`.
+    ``[0, ..., N-1]``; at most :data:`MAX_SEEDS` seeds, each in ``0..MAX_SEED``. Unknown keys
+    are rejected (``extra="forbid"``), at every nesting level for sub-models that derive from
+    :class:`StrictModel`; so are NaN and infinite numbers, and booleans given for numbers.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=False, validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", frozen=False, validate_assignment=True,
+                              allow_inf_nan=False)
 
     kind: str = Field(description="the experiment kind (see `robosphere list`)")
     description: str = Field("", description="free text, kept in the run's config.toml")
@@ -48,8 +102,8 @@ class ExperimentConfig(BaseModel):
     @classmethod
     def _count_to_list(cls, v: Any) -> Any:
         if isinstance(v, int) and not isinstance(v, bool):
-            if v < 1:
-                raise ValueError(f"seeds as a count must be >= 1, got {v}")
+            if not 1 <= v <= MAX_SEEDS:
+                raise ValueError(f"seeds as a count must be in 1..{MAX_SEEDS}, got {v}")
             return list(range(v))
         return v
 
@@ -60,15 +114,22 @@ class ExperimentConfig(BaseModel):
             raise ValueError("seeds must not be empty")
         if len(set(v)) != len(v):
             raise ValueError(f"seeds must be distinct, got {v}")
-        if any(s < 0 for s in v):
-            raise ValueError(f"seeds must be >= 0, got {v}")
+        if len(v) > MAX_SEEDS:
+            raise ValueError(f"at most {MAX_SEEDS} seeds, got {len(v)}")
+        if any(s < 0 or s > MAX_SEED for s in v):
+            raise ValueError(f"seeds must be in 0..{MAX_SEED}, got {_short(v)}")
         return v
 
 
-class StrictModel(BaseModel):
-    """Base for nested config tables: unknown keys are errors."""
+def _short(v: list) -> str:
+    text = str(v)
+    return text if len(text) <= 80 else text[:77] + "..."
 
-    model_config = ConfigDict(extra="forbid")
+
+class StrictModel(_ConfigModel):
+    """Base for nested config tables: unknown keys are errors, numbers are finite."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 RunFn = Callable[[Any, int, "SeedLog"], dict]

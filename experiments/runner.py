@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 import tomllib
 from pathlib import Path
@@ -60,9 +61,16 @@ def start(kind: Kind, cfg: ExperimentConfig, name: str, *, out_root: Path = Path
     """Create the run directory for a validated config and run every seed."""
     _check_backend(backend, workers)
     path = run_path if run_path is not None else new_run_path(out_root, name)
-    rd = RunDir.create(path, to_toml(cfg), kind.name, backend)
-    rd.update_meta(workers=workers, ray_address=ray_address, config_name=name)
-    _execute(rd, kind, cfg, list(cfg.seeds), {}, backend, workers, ray_address)
+    text = to_toml(cfg)
+    try:
+        rd = RunDir.create(path, text, kind.name, backend)
+        rd.update_meta(workers=workers, ray_address=ray_address, config_name=name)
+        _execute(rd, kind, cfg, list(cfg.seeds), {}, backend, workers, ray_address)
+    except KeyboardInterrupt:  # also a Ctrl-C between creating the directory and the first seed
+        rd = RunDir(path)
+        if rd.meta_path.exists() and rd.meta().get("status") == "running":
+            rd.set_status("interrupted")
+        raise
     return path
 
 
@@ -91,7 +99,9 @@ def resume(path: Path, *, backend: str | None = None, workers: int | None = None
     """Finish an interrupted, failed or killed run; returns (path, the seeds that were run).
 
     Finished seeds keep their records. Unfinished seeds continue from their checkpoint (for
-    resumable kinds), keeping the records the checkpoint covers, or restart from scratch.
+    resumable kinds), keeping the records the checkpoint covers, or restart from scratch —
+    also when metrics.jsonl lacks some of the records the checkpoint covers, as after a Ray
+    run is killed (its seeds' records are written when each seed's task returns).
     """
     rd = RunDir(Path(path))
     if not rd.is_run():
@@ -109,11 +119,22 @@ def resume(path: Path, *, backend: str | None = None, workers: int | None = None
     finished = rd.finished_seeds()
     keep: dict[int, int | None] = {s: None for s in finished}
     todo = [s for s in cfg.seeds if s not in finished]
+    on_file: dict[int, int] = {}
+    for rec in rd.records():
+        on_file[rec.get("seed")] = on_file.get(rec.get("seed"), 0) + 1
     for s in todo:
         if kind.resumable:
-            state = SeedLog(rd.path, s).checkpoint_dir / "state.json"
+            ckpt = SeedLog(rd.path, s).checkpoint_dir
+            state = ckpt / "state.json"
             if state.exists():
-                keep[s] = int(json.loads(state.read_text())["n_records"])
+                n = int(json.loads(state.read_text())["n_records"])
+                if on_file.get(s, 0) >= n:
+                    keep[s] = n
+                else:
+                    # The checkpoint covers records that never reached metrics.jsonl (a Ray
+                    # task's records arrive only when its seed finishes): continuing from it
+                    # would lose them, so the seed restarts from scratch.
+                    shutil.rmtree(ckpt)
     rd.prune_for_resume(keep)
     rd.set_status("running")
     rd.update_meta(backend=backend, workers=workers)

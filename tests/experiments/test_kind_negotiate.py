@@ -112,5 +112,6 @@ def test_a_task_or_robot_that_cannot_be_built_is_a_config_error():
     with pytest.raises(ConfigError, match="task cannot be built"):
         validate({**base, "task": {"type": "area", "polygon": [[0, 0], [10, 10], [20, 20]]}}, "t")
     bad_robot = [base["robots"][0], {**base["robots"][1], "speed": float("inf")}]
-    with pytest.raises(ConfigError, match="robot 1 \\('b'\\) cannot be built"):
+    # an infinite speed is refused by the schema itself (config numbers are finite)
+    with pytest.raises(ConfigError, match=r"robots\[1\]\.speed.*finite number"):
         validate({**base, "robots": bad_robot}, "t")

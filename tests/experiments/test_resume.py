@@ -6,6 +6,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from tests.experiments.helpers import REPO, cli_env, read_records, run_dirs, strip_wall
 
 
@@ -84,12 +86,37 @@ def test_torn_last_line_is_dropped_on_resume(cli, tmp_path):
     assert strip_wall(read_records(run)) == _reference(cli, tmp_path, *fast)
 
 
-def test_ctrl_c_marks_the_run_interrupted(tmp_path):
-    proc = _start(tmp_path, "test_walk", "--set", "steps=200", "--set", "sleep_s=0.05")
-    run = _wait_for_records(tmp_path, 3)
+def _wait_for_status(tmp_path, status, timeout=60.0):
+    """The run directory once its meta.json says ``status`` (the CLI writes meta.json only
+    after its signal handlers are in place)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        dirs = run_dirs(tmp_path / "o")
+        if dirs and (dirs[0] / "meta.json").exists():
+            try:
+                if json.loads((dirs[0] / "meta.json").read_text()).get("status") == status:
+                    return dirs[0]
+            except json.JSONDecodeError:  # pragma: no cover - meta.json is written atomically
+                pass
+        time.sleep(0.02)
+    raise AssertionError(f"the run did not reach status {status!r} in time")
+
+
+def _ignore_sigint():  # what a shell does to a background job: SIGINT arrives ignored
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_ctrl_c_marks_the_run_interrupted(tmp_path, inherited):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "experiments.cli", "run", "test_walk", "--set", "steps=400",
+         "--set", "sleep_s=0.05", "--out", "o"], cwd=tmp_path, env=cli_env(),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_ignore_sigint if inherited == "ignored" else None)
+    run = _wait_for_status(tmp_path, "running")
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err
     assert "resume" in err
     assert json.loads((run / "meta.json").read_text())["status"] == "interrupted"
 
