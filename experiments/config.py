@@ -60,7 +60,7 @@ def find_config(arg: str | None) -> ConfigSource:
         arg = QUICKSTART
     p = Path(arg)
     if p.is_file():
-        return ConfigSource(p.stem, p, p.read_text(encoding="utf-8"))
+        return ConfigSource(p.stem, p, _read_config_file(p))
     bundled = bundled_configs()
     if arg in bundled:
         path, _ = bundled[arg]
@@ -73,6 +73,16 @@ def find_config(arg: str | None) -> ConfigSource:
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     raise ConfigError(f"config file not found: {arg!r}{hint}; give a path to a .toml file or "
                       f"one of the bundled configs: {', '.join(bundled)}")
+
+
+def _read_config_file(p: Path) -> str:
+    try:
+        return p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {str(p)!r} is not UTF-8 text (TOML is UTF-8): byte "
+                          f"{exc.start} is {exc.object[exc.start:exc.start + 1]!r}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {str(p)!r}: {exc.strerror or exc}") from None
 
 
 def parse_toml(text: str, where: str) -> dict:

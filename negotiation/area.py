@@ -137,6 +137,9 @@ class AreaTask(SweepTask):
     phi_range = (0.0, 2.0 * np.pi)
     #: most (line, edge) pairs one ``area_below`` call holds in memory (chunked beyond)
     _chunk = 2_000_000
+    #: largest bounding-box area / region area: the element grid covers the bounding box with
+    #: about ``n_samples * ratio`` cells, so a long diagonal sliver is refused, not sampled
+    max_box_ratio = 400
 
     def __init__(self, polygon, *, holes=None, value_per_m2: float = 1.0, deadline_s: float | None = None,
                  horizon_s: float | None = None, n_samples: int = 1600, travel_metric=None,
@@ -179,6 +182,11 @@ class AreaTask(SweepTask):
         self._area = float(self.polygon.area)
         h = np.sqrt(self._area / int(n_samples))
         x0, y0, x1, y1 = self.polygon.bounds
+        box = (x1 - x0) * (y1 - y0)
+        if not box <= self.max_box_ratio * self._area:  # the grid below would not fit in memory
+            raise ValueError(f"area region is too thin for its bounding box: {self._area:.6g} m² "
+                             f"inside a {box:.6g} m² box (at most {self.max_box_ratio} times "
+                             "the area); split it into several regions")
         gx = np.arange(x0 + h / 2, x1, h)
         gy = np.arange(y0 + h / 2, y1, h)
         G = np.stack(np.meshgrid(gx, gy, indexing="xy"), axis=-1).reshape(-1, 2)
