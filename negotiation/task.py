@@ -106,9 +106,20 @@ class Task(ABC):
         :class:`OfferError` (wrong length, NaN/inf, out of bounds, broken task constraint)."""
         R = _check_parties(R)
         try:
-            a = np.asarray(x, dtype=float)
+            raw = np.asarray(x)
+        except (TypeError, ValueError, OverflowError):  # ragged nesting, odd objects
+            raise OfferError("shape", f"offer must be an array of numbers, got {type(x).__name__}") from None
+        if raw.dtype.kind not in "iufO":  # bools, strings, complex, dates are not parameters
+            raise OfferError("shape", f"offer must be an array of real numbers, got {raw.dtype} values")
+        try:
+            a = raw.astype(float)
+        except OverflowError:                            # integers beyond float range
+            raise OfferError("bounds", "offer has a value too large for a float") from None
         except (TypeError, ValueError):
             raise OfferError("shape", f"offer must be an array of numbers, got {type(x).__name__}") from None
+        if raw.dtype.kind == "O" and any(isinstance(v, (bool, np.bool_, complex, str, bytes))
+                                         for v in raw.reshape(-1)):
+            raise OfferError("shape", "offer must be an array of real numbers, got a mix of types")
         n = self.n_params(R)
         if a.shape != (n,):
             raise OfferError("shape", f"{self.type} offer for {R} robots needs {n} parameters, got shape {a.shape}")
