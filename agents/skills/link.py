@@ -149,22 +149,31 @@ Handler = Callable[[dict], dict]
 
 class ControllerServer:
     """The arm controller's side of the link: serves requests on ``127.0.0.1:port`` in a
-    background thread, one client connection at a time in order, calling ``handler(request)``
-    for each valid request; the handler returns the reply fields (``ok`` defaults to True)."""
+    background thread, calling ``handler(request)`` for each valid request; the handler
+    returns the reply fields (``ok`` defaults to True).
+
+    Every client connection is served in a thread of its own (at most ``max_clients`` at once;
+    one more gets an error reply and is closed), so a client that stays connected, idle or
+    sending junk, never holds up the others; requests still reach the handler one at a time
+    (a lock), because the handler drives one arm."""
 
     def __init__(self, handler: Handler, port: int = 0, max_bytes: int = MAX_BYTES,
-                 timeout: float = 30.0) -> None:
+                 timeout: float = 30.0, max_clients: int = 32) -> None:
         self.handler = handler
         self.max_bytes = int(max_bytes)
         self.timeout = float(timeout)
+        self.max_clients = int(max_clients)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._sock.bind((HOST, port))
-        self._sock.listen(4)
+        self._sock.listen(max(16, self.max_clients))
         self._sock.settimeout(0.2)
         self.address = self._sock.getsockname()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._handler_lock = threading.Lock()   # one request at a time reaches the handler
+        self._count_lock = threading.Lock()
+        self._clients: dict[socket.socket, threading.Thread] = {}
         self.served = 0
         self.errors = 0
 
@@ -182,6 +191,14 @@ class ControllerServer:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
+        with self._count_lock:
+            clients = list(self._clients.items())
+        for conn, thread in clients:  # wake connection threads blocked in recv
+            try:
+                conn.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+            thread.join(timeout=5)
         self._sock.close()
 
     def __enter__(self) -> "ControllerServer":
@@ -190,18 +207,43 @@ class ControllerServer:
     def __exit__(self, *exc: Any) -> None:
         self.close()
 
+    def _count(self, field: str) -> None:
+        with self._count_lock:
+            setattr(self, field, getattr(self, field) + 1)
+
     def _serve(self) -> None:
         while not self._stop.is_set():
             try:
                 conn, _ = self._sock.accept()
             except (socket.timeout, OSError):
                 continue
-            with conn:
-                conn.settimeout(self.timeout)
+            conn.settimeout(self.timeout)
+            with self._count_lock:
+                busy = len(self._clients) >= self.max_clients
+                if not busy:
+                    t = threading.Thread(target=self._serve_client, args=(conn,), daemon=True,
+                                         name="robosphere-controller-client")
+                    self._clients[conn] = t
+            if busy:
+                self._count("errors")
                 try:
-                    self._serve_connection(conn)
-                except (OSError, socket.timeout):
-                    pass  # the client went away; wait for the next one
+                    self._reply(conn, {"type": "error", "id": None, "error":
+                                       f"too many clients (at most {self.max_clients} at once)"})
+                except OSError:
+                    pass
+                conn.close()
+                continue
+            t.start()
+
+    def _serve_client(self, conn: socket.socket) -> None:
+        try:
+            with conn:
+                self._serve_connection(conn)
+        except (OSError, socket.timeout):
+            pass  # the client went away
+        finally:
+            with self._count_lock:
+                self._clients.pop(conn, None)
 
     def _reply(self, conn: socket.socket, msg: dict) -> None:
         """Send ``msg``; a reply that cannot be encoded (NaN, a non-JSON value, too large)
@@ -209,7 +251,7 @@ class ControllerServer:
         try:
             payload = encode_message(msg, max(self.max_bytes, MAX_BYTES))
         except (ValueError, TypeError) as e:
-            self.errors += 1
+            self._count("errors")
             payload = encode_message({"type": "error", "id": msg.get("id"),
                                       "error": f"reply not encodable: {type(e).__name__}: {e}"})
         conn.sendall(payload)
@@ -220,7 +262,7 @@ class ControllerServer:
             try:
                 body = reader.read()
             except MessageError as e:
-                self.errors += 1
+                self._count("errors")
                 self._reply(conn, {"type": "error", "id": None, "error": str(e)})
                 continue
             if body is None:
@@ -229,19 +271,22 @@ class ControllerServer:
             try:
                 try:
                     msg = json.loads(body.decode("utf-8"))
-                except (UnicodeDecodeError, json.JSONDecodeError) as e:
-                    raise MessageError(f"message is not UTF-8 JSON: {e}") from None
+                except (ValueError, RecursionError) as e:  # not UTF-8, not JSON, too deep,
+                    raise MessageError(f"message is not UTF-8 JSON: {e}") from None  # huge int
                 if isinstance(msg, dict) and isinstance(msg.get("id"), int):
                     mid = msg["id"]
                 validate_request(msg)
-                out = dict(self.handler(msg))
-                reply = {"type": "result", "id": mid, "ok": bool(out.pop("ok", True)), **out}
-                self.served += 1
+                with self._handler_lock:
+                    out = dict(self.handler(msg))
+                ok = bool(out.pop("ok", True))
+                reply = {"type": "result", "id": mid, "ok": ok,
+                         **{k: v for k, v in out.items() if k not in ("type", "id")}}
+                self._count("served")
             except MessageError as e:
-                self.errors += 1
+                self._count("errors")
                 reply = {"type": "error", "id": mid, "error": str(e)}
             except Exception as e:  # a handler fault must not stop the controller
-                self.errors += 1
+                self._count("errors")
                 reply = {"type": "error", "id": mid,
                          "error": f"controller failed: {type(e).__name__}: {e}"}
             self._reply(conn, reply)
