@@ -56,7 +56,7 @@ def test_summary_carries_the_contract_and_is_deterministic():
     ({"methods": ["negotiation", "negotiation"]}, "repeats"),
     ({"map": {"width": 12.0, "height": 10.0, "obstacles": [[[1, 1], [2, 2]]]}}, ">= 3 finite"),
     ({"map": {"width": 12.0, "height": 10.0, "obstacles": [[[1, 1], [3, 1], [2, float("nan")]]]}},
-     ">= 3 finite"),
+     "finite number"),  # config numbers are finite: the schema refuses NaN before the kind
     ({"map": {"width": 12.0, "height": 10.0, "obstacles": [[[0, 0], [2, 2], [2, 0], [0, 2]]]}},
      "simple polygon"),
     ({"map": {"width": 12.0, "height": 10.0, "victims": [[500.0, 500.0]]}}, "outside the"),
