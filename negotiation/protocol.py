@@ -326,9 +326,12 @@ def _offer_checker(task: Task, R: int) -> Callable[[Any], np.ndarray]:
 
     def check(x) -> np.ndarray:
         try:
-            a = np.asarray(x, dtype=float)
-        except (TypeError, ValueError):
+            raw = x if isinstance(x, np.ndarray) else np.asarray(x)
+        except (TypeError, ValueError, OverflowError):
             return validate(x, R)              # raises the shape error
+        if raw.dtype.kind not in "iuf":        # bools, strings, objects, huge integers
+            return validate(x, R)
+        a = raw.astype(float, copy=False)
         if a.shape != shape:
             return validate(a, R)
         if scalar:
