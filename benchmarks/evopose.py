@@ -1,23 +1,27 @@
-"""EvoPose benchmarks: the EA against CMA-ES (the ``cma`` package) on the same fitness and
-budget, and the fitness of equation (11) on numpy against torch.
+"""EvoPose benchmarks: EvoPose and its peers on the same scenes (one table, one run), and the
+fitness of equation (11) on numpy against torch.
 
-1. **Search**: random poses of the cube, the satellite and the bar (0.5 px noise, 10 %
-   missing corners; half of the scenes with 30 % false positives), 640 x 480 px camera,
-   focal 800 px, depth 3-6 model sizes. EvoPose (robust fitness, population 50 with restarts
-   on collapse) and CMA-ES (IPOP restarts, on equation 11, the fitness it does better on; see
-   experiments/kinds/_pose_methods.py) each get the same evaluation budget and the same
-   polish. Reported: success rate (rotation < 5 deg, translation < 5 %), evaluations, wall
-   time per solve and the wall-time ratio.
+1. **Peers on the same work**: every static scene of ``experiments/configs/pose_grid.toml``
+   (3 models x 3 noise x 2 missing x 3 false-positive levels x 2 poses, seeds 0-2: 324
+   scenes, drawn exactly as the ``pose`` kind draws them), solved by EvoPose (defaults),
+   EvoPose with its global stage, CMA-ES on EvoPose's fitness, genotype, box and budget,
+   SoftPOSIT (benchmarks/softposit.py) and solvePnP on the true correspondences (the bound).
+   Each method's configuration is written beside the figures (``PEERS``). Success: rotation
+   error < 5 deg modulo the model's symmetries and translation error < 5 % of the distance.
+   Reported: success overall, where solvePnP succeeds, on clean scenes, by model, noise,
+   missing points and false positives; median wall time per solve (one process, one core).
 2. **Fitness throughput**: equation (11) for a population of N chromosomes against |P| = 20
    image points and |M| = 16 model points: numpy vs torch (CPU here; CUDA where present),
    evaluations per second and the ratio.
 
-Run: ``python benchmarks/evopose.py [--quick]``; results go to benchmarks/results/evopose.json.
+Run: ``python benchmarks/evopose.py [--quick] [--seeds N] [--methods ...]``; results go to
+benchmarks/results/evopose.json.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import time
 from pathlib import Path
@@ -27,54 +31,166 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from agents.skills.evopose import EvoPoseConfig, estimate_pose  # noqa: E402
-from agents.skills.evopose_problem import fitness_eq11, fitness_eq11_torch, make_intrinsics  # noqa: E402
+from agents.skills.evopose_problem import (MIN_IMAGE_POINTS, fitness_eq11, fitness_eq11_torch,  # noqa: E402
+                                           make_intrinsics)
 from agents.skills.evopose_scenes import (make_model, random_pose, rotation_error_deg,  # noqa: E402
                                           symmetry_rotations, synthesize_image)
 from benchmarks._common import rate, write_results  # noqa: E402
-from experiments.kinds._pose_methods import solve_cma  # noqa: E402
+from benchmarks.softposit import SoftPositConfig, softposit  # noqa: E402
+from experiments.kinds._pose_methods import solve_cma, solve_pnp_known  # noqa: E402
 
 
-def _scenes(n_per_model: int, seed: int = 0):
-    rng = np.random.default_rng(seed)
+GRID = {"models": ("cube", "satellite", "bar"), "noise_px": (0.0, 1.0, 2.0), "missing_rate": (0.0, 0.2),
+        "false_positive_rate": (0.0, 0.5, 1.0), "trials": 2, "distance": (3.0, 6.0)}
+
+
+def grid_scenes(seeds):
+    """The static scenes of ``experiments/configs/pose_grid.toml`` for ``seeds``, drawn exactly
+    as the ``pose`` kind draws them (same generator calls in the same order), with the solve
+    seed the kind gives each scene."""
     K = make_intrinsics(800.0, 320.0, 240.0)
+    size = (640, 480)
     out = []
-    for name in ("cube", "satellite", "bar"):
-        m = make_model(name)
-        for i in range(n_per_model):
-            R, t = random_pose(rng, K, (3 * m.size, 6 * m.size))
-            sc = synthesize_image(m, R, t, K, rng, noise_px=0.5, missing_rate=0.1,
-                                  false_positive_rate=0.3 * (i % 2))
-            out.append((m, R, t, sc, i % 2 == 1))
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        cells = itertools.product(GRID["models"], GRID["noise_px"], GRID["missing_rate"],
+                                  GRID["false_positive_rate"], range(GRID["trials"]))
+        for mname, noise, miss, fpr, trial in cells:
+            m = make_model(mname)
+            d0, d1 = GRID["distance"]
+            R, t = random_pose(rng, K, (d0 * m.size, d1 * m.size), size)
+            sc = synthesize_image(m, R, t, K, rng, noise_px=noise, missing_rate=miss,
+                                  false_positive_rate=fpr, image_size=size)
+            out.append({"seed": seed, "model": mname, "noise_px": noise, "missing_rate": miss,
+                        "false_positive_rate": fpr, "trial": trial, "m": m, "R": R, "t": t, "sc": sc,
+                        "solve_seed": int(rng.integers(2**31 - 1))})
     return K, out
 
 
-def search(n_per_model: int, budget: int) -> dict:
-    K, scenes = _scenes(n_per_model)
-    res = {}
-    for method in ("evopose", "cma"):
-        ok, ok_fp, n_fp, walls, evals = 0, 0, 0, [], []
-        for i, (m, R, t, sc, fp) in enumerate(scenes):
+#: Each peer's configuration, written beside the figures.
+PEERS = {
+    "evopose": "EvoPose defaults (EvoPoseConfig(pop_size=50, budget=10000), as pose_grid runs it)",
+    "evopose_cover": "EvoPose with the global stage: EvoPoseConfig(pop_size=50, budget=10000, "
+                     "cover_rotations=2000 (the budget buys 1000), visible_only=True)",
+    "cma": "CMA-ES (cma %s) on EvoPose's robust annealed fitness, its image genotype and box "
+           "normalised to [0, 1], budget 10000 evaluations; x0 uniform in the box, sigma0 = 0.3 "
+           "(cma's docs: the optimum within x0 +- 3 sigma0), popsize default 4 + 3 ln 6 = 9, "
+           "bounds [0, 1] by cma's default BoundTransform, IPOP restarts doubling popsize "
+           "(cma.fmin's incpopsize=2) while budget remains; same polish as EvoPose",
+    "softposit": "SoftPOSIT (benchmarks/softposit.py): beta0 2e-4, x1.05 to 0.5, alpha = 9.21 * 2^2 + 1 "
+                 "px^2 (the grid's largest noise), up to 64 random starts, 16 at a time, accepted at "
+                 "0.8 min(N, M) matches; no polish",
+    "solvepnp_known_correspondences": "cv2.solvePnP (ITERATIVE; EPnP with 4-5 points) on the true "
+                                      "correspondences of the real points; the bound",
+}
+METHODS = tuple(PEERS)
+
+
+def _solve(method, s, K, budget):
+    m, sc = s["m"], s["sc"]
+    if method == "solvepnp_known_correspondences":
+        return solve_pnp_known(m.points, sc.image_points, sc.labels, K)
+    if len(sc.image_points) < MIN_IMAGE_POINTS:
+        return None
+    if method == "evopose":
+        return estimate_pose(m.points, sc.image_points, K, seed=s["solve_seed"],
+                             config=EvoPoseConfig(pop_size=50, budget=budget))
+    if method == "evopose_cover":
+        return estimate_pose(m.points, sc.image_points, K, seed=s["solve_seed"],
+                             config=EvoPoseConfig(pop_size=50, budget=budget, cover_rotations=2000,
+                                                  visible_only=True))
+    if method == "cma":
+        return solve_cma(m.points, sc.image_points, K, seed=s["solve_seed"], budget=budget,
+                         config=EvoPoseConfig(pop_size=50, budget=budget), encoding="image")
+    if method == "softposit":
+        if len(sc.image_points) < 4:
+            return None
+        return softposit(m.points, sc.image_points, K, seed=s["solve_seed"],
+                         config=SoftPositConfig(noise_std_px=2.0))
+    raise ValueError(method)
+
+
+def _rates(rows, key=None):
+    out = {}
+    groups = {None: rows} if key is None else {}
+    if key is not None:
+        for r in rows:
+            groups.setdefault(r[key], []).append(r)
+    for g, rr in groups.items():
+        out[str(g)] = {"success_rate": float(np.mean([r["success"] for r in rr])), "n": len(rr)}
+    return out
+
+
+def grid(seeds, budget: int, methods=METHODS) -> dict:
+    """Every method on the same ``pose_grid`` scenes; per-scene rows and the tables."""
+    K, scenes = grid_scenes(seeds)
+    rows = {mth: [] for mth in methods}
+    for s in scenes:
+        syms = symmetry_rotations(s["m"].points)
+        for mth in methods:
             t0 = time.perf_counter()
-            if method == "evopose":
-                r = estimate_pose(m.points, sc.image_points, K, seed=i, budget=budget)
+            r = _solve(mth, s, K, budget)
+            wall = time.perf_counter() - t0
+            if r is None:
+                re, te = 180.0, 1.0
             else:
-                r = solve_cma(m.points, sc.image_points, K, seed=i, budget=budget,
-                              config=EvoPoseConfig(robust=False))
-            walls.append(time.perf_counter() - t0)
-            evals.append(r.evaluations)
-            good = (rotation_error_deg(r.rotation, R, symmetry_rotations(m.points)) < 5.0
-                    and np.linalg.norm(r.translation - t) < 0.05 * np.linalg.norm(t))
-            ok += good
-            n_fp += fp
-            ok_fp += good and fp
-        res[method] = {"success_rate": ok / len(scenes),
-                       "success_rate_clean": (ok - ok_fp) / (len(scenes) - n_fp),
-                       "success_rate_false_positives": ok_fp / n_fp,
-                       "evaluations": float(np.mean(evals)), "wall_s_per_solve": float(np.mean(walls)),
-                       "scenes": len(scenes)}
-    res["wall_ratio_cma_over_evopose"] = res["cma"]["wall_s_per_solve"] / res["evopose"]["wall_s_per_solve"]
-    res["budget"] = budget
+                re = rotation_error_deg(r.rotation, s["R"], syms)
+                te = float(np.linalg.norm(r.translation - s["t"]) / np.linalg.norm(s["t"]))
+            rows[mth].append({k: s[k] for k in ("seed", "model", "noise_px", "missing_rate",
+                                                 "false_positive_rate", "trial")}
+                             | {"success": bool(re < 5.0 and te < 0.05), "rot_err_deg": float(re),
+                                "trans_err_rel": te, "wall_s": wall})
+    bound = [r["success"] for r in rows.get("solvepnp_known_correspondences", [])]
+    res = {"scenes": len(scenes), "seeds": list(seeds), "budget": budget, "grid": {k: v for k, v in GRID.items()},
+           "success": "rotation error < 5 deg (modulo the model's symmetries) and translation error "
+                      "< 5 % of the distance",
+           "clean": "no missing points and no false positives (any noise)",
+           "configs": {k: PEERS[k] % (cma_version(),) if k == "cma" else PEERS[k] for k in methods},
+           "methods": {}}
+    for mth, rr in rows.items():
+        clean = [r for r in rr if r["missing_rate"] == 0 and r["false_positive_rate"] == 0]
+        pnp_ok = [r for r, b in zip(rr, bound) if b] if bound else []
+        res["methods"][mth] = {
+            "success_rate": float(np.mean([r["success"] for r in rr])),
+            "success_rate_clean": float(np.mean([r["success"] for r in clean])),
+            "success_rate_where_pnp_succeeds": float(np.mean([r["success"] for r in pnp_ok])) if pnp_ok else None,
+            "median_wall_s": float(np.median([r["wall_s"] for r in rr])),
+            "mean_wall_s": float(np.mean([r["wall_s"] for r in rr])),
+            "median_rot_err_deg": float(np.median([r["rot_err_deg"] for r in rr])),
+            "by_model": _rates(rr, "model"), "by_noise_px": _rates(rr, "noise_px"),
+            "by_missing_rate": _rates(rr, "missing_rate"),
+            "by_false_positive_rate": _rates(rr, "false_positive_rate"),
+            "rows": rr}
     return res
+
+
+def cma_version() -> str:
+    try:
+        import cma
+        return cma.__version__
+    except ImportError:
+        return "missing"
+
+
+def table(res) -> str:
+    """The markdown table of :func:`grid`'s result."""
+    ms = list(res["methods"])
+    hdr = "| | " + " | ".join(ms) + " |"
+    lines = [hdr, "|" + "---|" * (len(ms) + 1)]
+
+    def row(label, f):
+        lines.append(f"| {label} | " + " | ".join(f(res["methods"][m]) for m in ms) + " |")
+
+    pct = lambda x: "–" if x is None else f"{100 * x:.0f} %"  # noqa: E731
+    row("all scenes", lambda v: pct(v["success_rate"]))
+    row("where solvePnP (true corr.) succeeds", lambda v: pct(v["success_rate_where_pnp_succeeds"]))
+    row("clean (no missing, no false positives)", lambda v: pct(v["success_rate_clean"]))
+    for key, name in (("by_model", "model"), ("by_noise_px", "noise px"), ("by_missing_rate", "missing"),
+                      ("by_false_positive_rate", "false positives / corner")):
+        for g in res["methods"][ms[0]][key]:
+            row(f"{name} {g}", lambda v, g=g, key=key: pct(v[key][g]["success_rate"]))
+    row("median time per solve", lambda v: f"{1e3 * v['median_wall_s']:.0f} ms")
+    return "\n".join(lines)
 
 
 def throughput(sizes, min_time: float) -> dict:
@@ -100,26 +216,28 @@ def throughput(sizes, min_time: float) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer scenes and shorter timings")
+    ap.add_argument("--quick", action="store_true", help="seed 0 only, 3000 evaluations, short timings")
+    ap.add_argument("--seeds", type=int, default=3, help="pose_grid seeds 0..N-1 (default 3: all of it)")
+    ap.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--no-write", action="store_true", help="print only")
     a = ap.parse_args(argv)
-    n_per_model = 2 if a.quick else 10
-    budget = 6000 if a.quick else 10000
+    seeds = range(1) if a.quick else range(a.seeds)
+    budget = 3000 if a.quick else 10000
     sizes = (100, 1000) if a.quick else (50, 100, 1000, 10000)
-    res = {"search": search(n_per_model, budget),
-           "fitness_throughput": throughput(sizes, 0.2 if a.quick else 1.0), "quick": a.quick}
-    s = res["search"]
-    print(f"search ({s['evopose']['scenes']} scenes, budget {budget}):")
-    for m in ("evopose", "cma"):
-        print(f"  {m:8s} success {s[m]['success_rate']:.2f} (clean {s[m]['success_rate_clean']:.2f}, "
-              f"false positives {s[m]['success_rate_false_positives']:.2f}), "
-              f"{s[m]['wall_s_per_solve'] * 1e3:.0f} ms/solve")
-    print(f"  wall-time ratio cma / evopose: {s['wall_ratio_cma_over_evopose']:.1f}x")
+    t0 = time.perf_counter()
+    g = grid(seeds, budget, tuple(a.methods))
+    g["wall_s_total"] = time.perf_counter() - t0
+    res = {"grid": g, "fitness_throughput": throughput(sizes, 0.2 if a.quick else 1.0), "quick": a.quick}
+    print(f"pose_grid seeds {list(seeds)}: {g['scenes']} scenes, budget {budget}, "
+          f"{g['wall_s_total']:.0f} s")
+    print(table(g))
     t = res["fitness_throughput"]
     for n, v in t["by_population"].items():
         print(f"fitness eq.(11), N={n}: numpy {v['numpy_evals_per_s']:.3g}/s, torch ({t['device']}) "
               f"{v['torch_evals_per_s']:.3g}/s, torch/numpy {v['torch_over_numpy']:.2f}x")
-    path = write_results("evopose", res)
-    print(f"wrote {path}")
+    if not a.no_write:
+        path = write_results("evopose", res)
+        print(f"wrote {path}")
     return 0
 
 

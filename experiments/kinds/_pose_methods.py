@@ -21,7 +21,8 @@ import time
 
 import numpy as np
 
-from agents.skills.evopose import EvoPoseConfig, PoseResult, _finish, _problem, _tau_start, default_bounds
+from agents.skills.evopose import (EvoPoseConfig, PoseResult, _finish, _image_encoding, _problem, _tau_start,
+                                   default_bounds)
 from agents.skills.evopose_problem import chromosome_from_pose, validate_image_points, validate_model_points
 
 __all__ = ["MissingPeer", "solve_cma", "solve_pnp_known"]
@@ -41,16 +42,31 @@ def _need(module: str, package: str):
 
 
 def solve_cma(model_points, image_points, K, *, seed: int = 0, budget: int = 15000,
-              config: EvoPoseConfig | None = None, sigma0: float = 0.3) -> PoseResult:
-    """CMA-ES with IPOP restarts on EvoPose's fitness, box and budget; see the module docstring."""
+              config: EvoPoseConfig | None = None, sigma0: float = 0.3,
+              encoding: str = "translation") -> PoseResult:
+    """CMA-ES with IPOP restarts on EvoPose's fitness, box and budget; see the module docstring.
+    ``encoding="image"`` searches EvoPose's static genotype ``(u0, v0, ln Tz, angles)`` in its
+    box (what :func:`~agents.skills.evopose.estimate_pose` searches by default);
+    ``"translation"`` the chromosome ``s`` in :func:`default_bounds`."""
     cma = _need("cma", "cma")
     t0 = time.perf_counter()
     cfg = config or EvoPoseConfig()
     model = validate_model_points(model_points)
     image = validate_image_points(image_points)
     b = default_bounds(model, image, K)
+    to_s = None
+    if encoding == "image":
+        b, to_s = _image_encoding(image, K, b)
+    elif encoding != "translation":
+        raise ValueError(f"encoding must be 'image' or 'translation', got {encoding!r}")
     lo, width = b[:, 0], b[:, 1] - b[:, 0]
-    prob = _problem(model, image, K, cfg, _tau_start(cfg, image))
+    base = _problem(model, image, K, cfg, _tau_start(cfg, image))
+
+    class _Prob:  # the fitness in the searched genes
+        @staticmethod
+        def evaluate(x, progress):
+            return base.evaluate(x if to_s is None else to_s(x), progress)
+    prob = _Prob()
     rng = np.random.default_rng(seed)
     evals, best_x, best_f, iters = 0, None, np.inf, 0
     popsize = 4 + int(3 * np.log(6))
@@ -73,6 +89,8 @@ def solve_cma(model_points, image_points, K, *, seed: int = 0, budget: int = 150
         popsize *= 2
     if best_x is None:
         best_x = lo + 0.5 * width
+    if to_s is not None:
+        best_x = to_s(best_x[None])[0]
     res = _finish(best_x, model, image, K, cfg, evals, t0)
     res.generations = iters
     return res
