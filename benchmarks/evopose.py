@@ -71,7 +71,8 @@ def grid_scenes(seeds):
 PEERS = {
     "evopose": "EvoPose defaults (EvoPoseConfig(pop_size=50, budget=10000), as pose_grid runs it)",
     "evopose_cover": "EvoPose with the global stage: EvoPoseConfig(pop_size=50, budget=10000, "
-                     "cover_rotations=2000 (the budget buys 1000), visible_only=True)",
+                     "cover_rotations=2000 (the budget buys 1000), visible_only=True); the stage's other "
+                     "settings at their defaults: cover_keep=60, refine_steps=8, final_select='mutual'",
     "cma": "CMA-ES (cma %s) on EvoPose's robust annealed fitness, its image genotype and box "
            "normalised to [0, 1], budget 10000 evaluations; x0 uniform in the box, sigma0 = 0.3 "
            "(cma's docs: the optimum within x0 +- 3 sigma0), popsize default 4 + 3 ln 6 = 9, "

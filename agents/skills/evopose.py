@@ -92,7 +92,10 @@ class EvoPoseConfig:
     when the default search box and the image encoding are used and the budget buys at least
     200 rotations. ``visible_only``: the robust fitness' model-to-image term counts only the
     model points facing the camera (see :func:`agents.skills.evopose_problem.hull_visibility`).
-    Both are off by default for now: see :mod:`agents.skills.evopose_cover` for what they
+    ``final_select``: how the global stage ranks its refined candidates and the EA's best at
+    the end — ``"mutual"`` (:func:`agents.skills.evopose_problem.mutual_fitness`, one-to-one
+    matches only) or ``"robust"`` (the search fitness). The cover and ``visible_only`` are
+    off by default for now: see :mod:`agents.skills.evopose_cover` for what they
     measured and what still fails."""
 
     pop_size: int = 50
@@ -116,8 +119,9 @@ class EvoPoseConfig:
     cover_rotations: int = 0
     visible_only: bool = False
     cover_share: float = 0.5
-    cover_keep: int = 30
-    refine_steps: int = 12
+    cover_keep: int = 60
+    refine_steps: int = 8
+    final_select: str = "mutual"
     ea: TrackingEAConfig = field(default_factory=lambda: TrackingEAConfig(pop_size=100))
     # EA settings chosen on the SoftPOSIT cube (12 seeds, 15000 evaluations): BLX alpha 0.5-0.7
     # with a mutation step of 0.3 x the population spread solved 12/12 with eq. (11); alpha 0.1
@@ -153,6 +157,8 @@ class EvoPoseConfig:
                              f"{self.cover_rotations}, {self.cover_keep}, {self.refine_steps}")
         if not 0 < self.cover_share < 1:
             raise ValueError(f"cover_share must be in (0, 1), got {self.cover_share}")
+        if self.final_select not in ("robust", "mutual"):
+            raise ValueError(f"final_select must be 'robust' or 'mutual', got {self.final_select!r}")
         if not 0 <= self.min_confidence <= 1:
             raise ValueError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
 
@@ -423,6 +429,13 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
         evals += 1
         if fx < best_f:
             best_s, best_f = x[0].copy(), fx
+        X = np.vstack([X, x])
+    if cfg.final_select == "mutual":
+        from agents.skills.evopose_problem import mutual_fitness
+
+        fm = mutual_fitness(X, model, image, K, cfg.tau_end, cfg.visible_only)
+        evals += len(X)
+        best_s = X[int(np.argmin(fm))].copy()
     res = _finish(best_s, model, image, K, cfg, evals, t0)
     res.generations = int(gens)
     return res

@@ -15,13 +15,26 @@ the same scenes). Counting the model-to-image term only over the corners facing 
 the covered search to 56 % (cube 78 %, satellite 61 %, bar 28 %; 64 % of the scenes
 solvePnP with true correspondences solves, 67 % of the clean ones; median 0.07 s a solve).
 
-Not yet the default (``EvoPoseConfig.cover_rotations = 0``): of the 48 failures left on those
-scenes, 21 end at a pose that scores *better* than the truth (a fitness problem, mostly the
-thin bar at 2 px noise), and on the noisy cube of
+Final selection (``EvoPoseConfig.final_select = "mutual"``, the stage's default): of the
+48 failures above, 21 ended at a pose that scores *better* than the truth on the robust
+fitness, mostly because a wrong pose piles several model corners onto one image point (the
+thin bar's four corners at each end lie within ~15 px). The refined candidates and the EA's
+best are therefore ranked at the end by :func:`~agents.skills.evopose_problem.mutual_fitness`,
+which counts only mutually nearest image/model pairs within ``tau_end`` as matches and charges
+``tau_end`` for every other image point and visible corner. On the same 108 scenes: 56 % ->
+59 % solved, failures that out-score the truth 21/48 -> 8/44; with ``cover_keep`` 30 -> 60 and
+``refine_steps`` 12 -> 8 (more basins refined, each less): 60 % (cube 92 %, satellite 53 %,
+bar 36 %; 66 % of the scenes solvePnP with true correspondences solves, 61 % of the clean
+ones). On the noisy cube of
 ``tests/agents/skills/test_evopose.py::test_noisy_image_with_missing_and_false_points_still_solved``
-the covered search finds a pose 44 degrees off whose robust fitness (36.0 px) beats the truth's
-(41.7 px), where the plain EA stops near the truth. The fitness, not the search, is the next
-thing to fix.
+the covered search with the robust ranking ends 44 degrees off; with the mutual ranking 0.9
+degrees off.
+
+Still not the default (``EvoPoseConfig.cover_rotations = 0``): on the clean scenes (no
+missing points, no false positives) the plain EA solves 78 % against the covered search's
+61 %, and the issue's targets (90 % of the solvePnP-solvable scenes, 95 % of the clean ones)
+are far off for both; most remaining failures are search failures (the truth's basin is not
+among the refined candidates), the bar worst. See BENCHMARKS.md (EvoPose) for the peers.
 
 - :func:`so3_cover` ``(n)``: ``n`` rotations spread uniformly over SO(3), a super-Fibonacci
   spiral (Alexa, CVPR 2022) — deterministic, no clustering at the poles as Euler grids have.

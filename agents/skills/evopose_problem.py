@@ -46,6 +46,7 @@ __all__ = [
     "fitness_eq11_torch",
     "hull_visibility",
     "make_intrinsics",
+    "mutual_fitness",
     "nearest_distances",
     "pose_from_chromosome",
     "project",
@@ -287,6 +288,29 @@ def robust_fitness(pop, model_points, image_points, K, tau: float, w_model: floa
             e = np.where(hull_visibility(pop, model_points), e, 0.0)
         f = f + w_model * e.sum(axis=1)
     return f
+
+
+def mutual_fitness(pop, model_points, image_points, K, tau: float, visible_only: bool = True) -> np.ndarray:
+    """A one-to-one variant of the robust fitness, for ranking finished candidates (px):
+    ``sum_i c_i + sum_j c'_j`` where an image point i and a (visible, with ``visible_only``)
+    model point j that are each other's nearest and closer than ``tau`` cost their distance
+    (once, on the image side) and every other image point and visible model point costs
+    ``tau``. Unlike :func:`robust_fitness` a pose cannot pile several model corners onto one
+    image point (or one corner onto several points) for free: only mutually nearest pairs
+    count as matches."""
+    if not tau > 0:
+        raise ValueError(f"tau must be > 0 px, got {tau}")
+    pop = np.atleast_2d(np.asarray(pop, dtype=float))
+    d = np.sqrt(_squared_distance_table(pop, model_points, image_points, K))  # (N, P, M)
+    vis = hull_visibility(pop, model_points) if visible_only else np.ones(d.shape[::2], dtype=bool)
+    d = np.where(vis[:, None, :], d, np.inf)
+    j = d.argmin(axis=2)  # (N, P)
+    i_of_j = d.argmin(axis=1)  # (N, M)
+    dij = np.take_along_axis(d, j[..., None], 2)[..., 0]
+    mutual = (np.take_along_axis(i_of_j, j, 1) == np.arange(d.shape[1])[None]) & (dij < tau)
+    n_pairs = mutual.sum(axis=1)
+    cost_img = np.where(mutual, dij, tau).sum(axis=1)
+    return cost_img + tau * (vis.sum(axis=1) - n_pairs)
 
 
 def fitness_eq11_torch(pop, model_points, image_points, K, device=None, tau: float | None = None,

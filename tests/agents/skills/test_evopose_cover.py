@@ -31,3 +31,21 @@ def test_covered_search_solves_the_softposit_cube_within_budget():
     res = estimate_pose(cube(1.0).points, sc.image_points, K, seed=0, config=cfg)
     assert rotation_error_deg(res.rotation, R, symmetry_rotations(cube(1.0).points)) < 1.0
     assert res.evaluations <= 10000 + 200  # the global stage and the EA stay in the budget (+ polish)
+
+
+def test_covered_search_with_mutual_ranking_solves_the_noisy_cube():
+    # the scene of test_evopose.py's noisy cube, where the robust ranking ended 44 degrees off
+    from agents.skills.evopose_problem import mutual_fitness
+
+    K = make_intrinsics(800.0, 320.0, 240.0)
+    R = rotation_matrices([[1.0, 0.2, -2.0]])[0]
+    t = np.array([0.2, 0.1, 6.0])
+    sc = synthesize_image(cube(1.0), R, t, K, np.random.default_rng(3), noise_px=1.0, missing_rate=0.15,
+                          false_positive_rate=0.3)
+    cfg = EvoPoseConfig(cover_rotations=2000, visible_only=True)
+    assert cfg.final_select == "mutual"
+    res = estimate_pose(cube(1.0).points, sc.image_points, K, seed=1, config=cfg)
+    assert rotation_error_deg(res.rotation, R, symmetry_rotations(cube(1.0).points)) < 5.0
+    truth = chromosome_from_pose(R, t)[None]
+    assert mutual_fitness(truth, cube(1.0).points, sc.image_points, K, 6.0)[0] < \
+        mutual_fitness(truth + [0, 0, 0, 0.3, 0, 0], cube(1.0).points, sc.image_points, K, 6.0)[0]
