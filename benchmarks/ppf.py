@@ -13,12 +13,26 @@ relative sampling step as an absolute distance, so its clouds are given in milli
 (``cv2.ppf_match_3d_ICP``) and the one with the lowest residual is kept. Training OpenCV at
 step 0.05 takes about a minute per model, so ``--quick`` uses step 0.10 for both.
 
+**Dense scenes** (``--dense N``, the row the issue asked for): whole clouds with the bin floor
+kept, pre-processed to 1 mm voxels (about 50 000 points), each holding two free-form parts from
+``pybullet_data`` — the Stanford bunny (a real range scan, decimated to 902 faces) and the
+Collada duck — scaled to a 7 cm bounding-box diagonal, plus three of the seed's shapes. The
+target alternates between the two free-form parts (ADD, both are asymmetric). OpenCV runs here
+as its documentation recommends: ``PPF3DDetector(0.05, 0.05, 30)`` (step 0.05 as for ours,
+the documented defaults for the other two), ``match(scene, 1/5, 0.03)`` (the documented
+defaults of ``relativeSceneSampleStep`` and ``relativeSceneDistance``) and the
+``ICP(100, 0.005, 2.5, 8)`` refinement of the top 2 results from the module's "typical use"
+example; clouds in millimetres (its clustering thresholds are absolute). The configuration is
+written into the results file beside the figures.
+
 A pose counts as recalled when ADD-S (ADD for the two asymmetric parts, so that a 180-degree
 flip counts as a miss) is below 0.1 x the object's diameter. Printed and written to
 ``benchmarks/results/ppf.json``: recall, median error of recalled poses, training time per
 model and matching time per scene for both, and their ratios.
 
-Usage: ``python benchmarks/ppf.py [--quick] [--scenes N] [--step S]``.
+Matching time is wall time of ``match`` (ours: voting, clustering, ICP and verification; OpenCV:
+``match`` plus its ICP), training excluded. Usage:
+``python benchmarks/ppf.py [--quick] [--scenes N] [--dense N] [--step S]``.
 """
 
 from __future__ import annotations
@@ -53,6 +67,41 @@ from agents.skills.pointcloud import (  # noqa: E402
 from agents.skills.ppf import PPFMatcher  # noqa: E402
 
 ASYMMETRIC = ("lbracket", "chamfered")
+FREE_FORM = ("bunny", "duck")
+#: OpenCV on the dense scenes as its documentation recommends (``None``: the sampling step)
+OPENCV_DENSE = {"PPF3DDetector": [None, 0.05, 30], "match": [0.2, 0.03],
+                "ICP": [100, 0.005, 2.5, 8], "icp_top": 2, "units": "mm"}
+
+
+def free_form_part(name: str, size: float = 0.07):
+    """A ``pybullet_data`` mesh (``bunny``: a real scan; ``duck``) as a ``ShapeMesh`` with its
+    bounding box centred at the origin and a diagonal of ``size`` m, faces wound outwards."""
+    import pybullet_data
+
+    from agents.skills.bin_scene import ShapeMesh
+
+    v, f = [], []
+    for line in (Path(pybullet_data.getDataPath()) / f"{name}.obj").read_text().splitlines():
+        t = line.split()
+        if t and t[0] == "v":
+            v.append([float(x) for x in t[1:4]])
+        elif t and t[0] == "f":
+            idx = [int(x.split("/")[0]) - 1 for x in t[1:]]
+            f += [[idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1)]
+    v, f = np.array(v), np.array(f)
+    v = v - (v.max(axis=0) + v.min(axis=0)) / 2
+    v *= size / np.linalg.norm(v.max(axis=0) - v.min(axis=0))
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    if np.einsum("ij,ij->i", a, np.cross(b, c)).sum() < 0:     # signed volume: inward faces
+        f = f[:, ::-1]
+    return ShapeMesh(name, v, f, (0.7, 0.7, 0.7), [v])
+
+
+def dense_cloud(sc) -> tuple[np.ndarray, np.ndarray]:
+    """The whole depth image, floor kept: 1 mm voxels, outliers removed, normals."""
+    pts = voxel_downsample(deproject(sc.depth, sc.K), 0.001)
+    pts, _ = remove_statistical_outliers(pts, 16, 2.0)
+    return pts, estimate_normals(pts, 16)
 
 
 def scene_cloud(sc) -> tuple[np.ndarray, np.ndarray]:
@@ -70,20 +119,23 @@ def error(shape: str, T: np.ndarray | None, gt: np.ndarray, model: np.ndarray) -
     return f(T, gt, model)
 
 
-def run_opencv(model_p, model_n, scenes, step, top=5):
+def run_opencv(model_p, model_n, scenes, step, top=5, config=None):
     import cv2
 
     model = np.hstack([model_p * 1000, model_n]).astype(np.float32)
-    det = cv2.ppf_match_3d_PPF3DDetector(step, step, 30)
+    cfg = config or {"PPF3DDetector": [step, step, 30], "match": [1.0 / 5, step],
+                     "ICP": [50, 0.005, 2.5, 4], "icp_top": top}
+    top = cfg["icp_top"]
+    det = cv2.ppf_match_3d_PPF3DDetector(*cfg["PPF3DDetector"])
     t0 = time.perf_counter()
     det.trainModel(model)
     train = time.perf_counter() - t0
-    icp = cv2.ppf_match_3d_ICP(50, 0.005, 2.5, 4)
+    icp = cv2.ppf_match_3d_ICP(*cfg["ICP"])
     out = []
     for pts, nrm in scenes:
         scene = np.hstack([pts * 1000, nrm]).astype(np.float32)
         t0 = time.perf_counter()
-        res = det.match(scene, 1.0 / 5, step)
+        res = det.match(scene, *cfg["match"])
         res = list(res[:top])
         T = None
         if res:
@@ -107,11 +159,67 @@ def run_ours(model_p, model_n, scenes, step):
     return train, out
 
 
+def dense_row(n_scenes: int, step: float, have_cv: bool) -> dict:
+    """Dense scenes with the floor kept (see the module docstring)."""
+    rng = np.random.default_rng(2025)
+    parts = {n: free_form_part(n) for n in FREE_FORM}
+    models = {n: sample_mesh_poisson_disk(m.vertices, m.faces, 1500, np.random.default_rng(0))
+              for n, m in parts.items()}
+    by_target: dict[str, list] = {n: [] for n in FREE_FORM}
+    for k in range(n_scenes):
+        tgt, other = FREE_FORM[k % 2], FREE_FORM[(k + 1) % 2]
+        clutter = [make_shape(s) for s in rng.choice(SHAPES, 3)]
+        sc = synthetic_bin_scene([parts[tgt], parts[other]] + clutter, rng, bin_size=0.22)
+        by_target[tgt].append((dense_cloud(sc), sc.poses_cam[0], float(sc.visibility[0])))
+    cv_cfg = dict(OPENCV_DENSE, PPF3DDetector=[step, 0.05, 30])
+    rows = {}
+    for tgt, items in by_target.items():
+        if not items:
+            continue
+        mp, mn = models[tgt]
+        diam = float(np.linalg.norm(mp.max(axis=0) - mp.min(axis=0)))
+        scenes = [c for c, _, _ in items]
+        row = {"points": [len(c[0]) for c in scenes], "visibility": [v for _, _, v in items]}
+        methods = [("robosphere", lambda: run_ours(mp, mn, scenes, step))]
+        if have_cv:
+            methods.append(("opencv", lambda: run_opencv(mp, mn, scenes, step,
+                                                         config=cv_cfg)))
+        for name, fn in methods:
+            train, res = fn()
+            errs = [add_error(T, g, mp) if T is not None and np.all(np.isfinite(T))
+                    else float("inf") for (T, _), (_, g, _) in zip(res, items)]
+            ok = [e < 0.1 * diam for e in errs]
+            row[name] = {"train_s": train, "match_s": [t for _, t in res],
+                         "error_mm": [e * 1000 if np.isfinite(e) else None for e in errs],
+                         "recalled": ok}
+            print(f"dense {tgt:6s} {name:10s} train {train:7.2f} s  match "
+                  f"{[round(t, 2) for _, t in res]} s  recall {np.mean(ok):.2f}  points "
+                  f"{row['points']}", flush=True)
+        rows[tgt] = row
+    summary = {}
+    for name in ["robosphere"] + (["opencv"] if have_cv else []):
+        t = [x for r in rows.values() for x in r[name]["match_s"]]
+        rec = [ok for r in rows.values() for ok in r[name]["recalled"]]
+        v = [ok for r in rows.values() for ok, vi in zip(r[name]["recalled"], r["visibility"])
+             if vi >= 0.25]
+        summary[name] = {"recall": float(np.mean(rec)),
+                         "recall_visible_25": float(np.mean(v)) if v else None,
+                         "median_match_s": float(np.median(t)), "max_match_s": float(np.max(t)),
+                         "mean_train_s": float(np.mean([r[name]["train_s"]
+                                                        for r in rows.values()]))}
+    pts = [p for r in rows.values() for p in r["points"]]
+    return {"scenes": n_scenes, "parts": list(FREE_FORM), "median_points": float(np.median(pts)),
+            "opencv_config": cv_cfg if have_cv else None, "summary": summary,
+            "per_target": rows}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="step 0.10, 2 scenes per shape")
     ap.add_argument("--scenes", type=int, default=None, help="scenes per shape")
     ap.add_argument("--step", type=float, default=None, help="relative sampling step")
+    ap.add_argument("--dense", type=int, default=None,
+                    help="dense scenes (floor kept, ~50 000 points); 0 skips the row")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "ppf.json"))
     args = ap.parse_args(argv)
     step = args.step if args.step is not None else (0.10 if args.quick else 0.05)
@@ -173,7 +281,15 @@ def main(argv=None) -> dict:
              if vi >= 0.5]
         s["recall_visible_50"] = float(np.mean(v)) if v else None
         s["recall_by_shape"] = {sh: float(np.mean(r[name]["recalled"])) for sh, r in rows.items()}
+        t = [x for r in rows.values() for x in r[name]["match_s"]]
+        s["median_match_s"] = float(np.median(t))
+        s["max_match_s"] = float(np.max(t))
+        v = [ok for r in rows.values() for ok, vi in zip(r[name]["recalled"], r["visibility"])
+             if vi >= 0.25]
+        s["recall_visible_25"] = float(np.mean(v)) if v else None
         summary[name] = s
+    n_dense = args.dense if args.dense is not None else (2 if args.quick else 6)
+    dense = dense_row(n_dense, step, have_cv) if n_dense > 0 else None
     ratios = {}
     if have_cv:
         a, b = summary["robosphere"], summary["opencv"]
@@ -186,7 +302,7 @@ def main(argv=None) -> dict:
               "angle_bins": 30, "shapes": shapes, "opencv_version": cv_version,
               "machine": {"platform": platform.platform(), "machine": platform.machine(),
                           "python": platform.python_version()},
-              "summary": summary, "ratios": ratios, "per_shape": rows}
+              "summary": summary, "ratios": ratios, "per_shape": rows, "dense": dense}
     print("\nsummary:")
     for name, s in summary.items():
         print(f"  {name:10s} recall {s['recall']:.2f} (visible >= 50 %: "
@@ -194,6 +310,11 @@ def main(argv=None) -> dict:
               f"train {s['mean_train_s']:.2f} s/model  match {s['mean_match_s']:.2f} s/scene")
     for k, v in ratios.items():
         print(f"  {k}: {v:.3f}")
+    if dense:
+        for name, d in dense["summary"].items():
+            print(f"  dense {name:10s} recall {d['recall']:.2f} (visible >= 25 %: "
+                  f"{d['recall_visible_25']})  match median {d['median_match_s']:.2f} s, max "
+                  f"{d['max_match_s']:.2f} s  ({dense['median_points']:.0f} points)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1))

@@ -258,7 +258,7 @@ def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarr
     return T
 
 
-def synthetic_bin_scene(shapes: list[str], rng: np.random.Generator, *, bin_size: float = 0.16,
+def synthetic_bin_scene(shapes: list[str | ShapeMesh], rng: np.random.Generator, *, bin_size: float = 0.16,
                         cam_height: float = 0.55, width: int = 640, height: int = 480,
                         K: np.ndarray | None = None, noise: bool = True,
                         flying_pixels: bool = True, dropout: float = 0.01,
@@ -268,7 +268,8 @@ def synthetic_bin_scene(shapes: list[str], rng: np.random.Generator, *, bin_size
 
     Objects are stacked in random order: each rests on the floor or on top of what is below it
     (a coarse height map), so they touch and overlap the way parts in a bin do. ``visibility``
-    gives each object's visible fraction (before dropouts).
+    gives each object's visible fraction (before dropouts). An entry of ``shapes`` may be a
+    :class:`ShapeMesh` instead of a name (e.g. a scanned part loaded from a mesh file).
     """
     K = SEED_INTRINSICS.copy() if K is None else np.asarray(K, float)
     eye = np.array([0.04, -0.06, cam_height])
@@ -295,8 +296,7 @@ def synthetic_bin_scene(shapes: list[str], rng: np.random.Generator, *, bin_size
     stack_order = rng.permutation(len(shapes))
     poses_by_index: dict[int, np.ndarray] = {}
     for i in stack_order.tolist():
-        name = shapes[i]
-        mesh = make_shape(name)
+        mesh = shapes[i] if isinstance(shapes[i], ShapeMesh) else make_shape(shapes[i])
         R = Rotation.random(random_state=rng.integers(2 ** 31)).as_matrix()
         v = mesh.vertices @ R.T
         half = (v.max(axis=0) - v.min(axis=0)) / 2
@@ -351,4 +351,5 @@ def synthetic_bin_scene(shapes: list[str], rng: np.random.Generator, *, bin_size
         drop = rng.random(depth.shape) < dropout
         depth[drop] = 0.0
         labels[drop] = -2
-    return SyntheticScene(depth, K, cam_to_world, list(shapes), poses_cam, labels, visibility)
+    names = [s.name if isinstance(s, ShapeMesh) else s for s in shapes]
+    return SyntheticScene(depth, K, cam_to_world, names, poses_cam, labels, visibility)

@@ -110,13 +110,20 @@ def voxel_downsample(points: np.ndarray, voxel_size: float, normals: np.ndarray 
     if len(p) == 0:
         raise EmptyCloudError("cannot down-sample an empty cloud")
     keys = np.floor((p - p.min(axis=0)) / voxel_size).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    span = keys.max(axis=0) + 1
+    if float(span[0]) * float(span[1]) * float(span[2]) < 2.0 ** 62:
+        # one int64 per voxel, ordered as the rows (x, y, z) lexicographically
+        packed = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+        _, inverse, counts = np.unique(packed, return_inverse=True, return_counts=True)
+    else:
+        _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
     m = len(counts)
 
     def mean(a: np.ndarray) -> np.ndarray:
-        out = np.zeros((m, a.shape[1]))
-        np.add.at(out, inverse, a)
+        a = np.asarray(a, dtype=np.float64)
+        out = np.column_stack([np.bincount(inverse, weights=a[:, c], minlength=m)
+                               for c in range(a.shape[1])])
         return out / counts[:, None]
 
     out_p = mean(p)

@@ -67,6 +67,13 @@ __all__ = ["PPFMatcher", "ppf_feature", "pair_alpha", "MIN_POINTS"]
 #: A point pair feature needs two oriented points.
 MIN_POINTS = 2
 
+#: Largest key space (entries) for which the model keeps a dense key lookup table.
+_MAX_TABLE = 1 << 25
+
+#: Fixed-point resolution of the fractional alpha bin in the packed vote codes (see _vote).
+_SHIFT = 16
+_FRAC = 1 << _SHIFT
+
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     cr = np.linalg.norm(np.cross(a, b), axis=-1)
@@ -156,6 +163,10 @@ class _Model:
     keys: np.ndarray          # sorted packed keys of all ordered pairs
     ref: np.ndarray           # model reference index of each sorted pair
     alpha: np.ndarray         # alpha_m of each sorted pair
+    code: np.ndarray          # ``(ref * 2 n_angle + floor(a)) * _FRAC + frac(a) * _FRAC`` per
+                              # sorted pair, ``a = (alpha_m + pi) / d_angle`` (see _vote)
+    table: tuple[np.ndarray, np.ndarray] | None   # dense key -> (first pair, count) lookup
+    max_dist_bin: int         # largest distance bin of any model pair
     dense: np.ndarray         # denser model cloud for ICP / verification
     dense_normals: np.ndarray
     centroid: np.ndarray
@@ -281,10 +292,39 @@ class PPFMatcher:
             stride = -(-gsize // self.bucket_cap)
             keep = rank % stride == 0
             keys, i, alpha = keys[keep], i[keep], alpha[keep]
+        na = self.angle_bins
+        a = np.mod((alpha + np.pi) / self.angle_step, na)
+        ai = np.minimum(np.floor(a), na - 1)
+        fa = np.minimum(np.floor((a - ai) * _FRAC), _FRAC - 1)
+        code = (i * (2 * na) + ai.astype(np.int64)) * _FRAC + fa.astype(np.int64)
+        table = self._key_table(keys)
         c = pd.mean(axis=0)
         _, _, vt = np.linalg.svd(pd - c, full_matrices=False)
-        self._m = _Model(ps, ns, keys, i, alpha, pd, nd, c, vt.T)
+        self._m = _Model(ps, ns, keys, i, alpha, code, table, int(q[:, 0].max()), pd, nd, c,
+                         vt.T)
         return self
+
+    def _key_space(self) -> int:
+        """Number of packed keys a scene pair within one diameter can have."""
+        a = self.angle_bins
+        return (int(np.floor(1.0 / self.distance_step)) + 2) * a ** 3
+
+    def _key_table(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Dense arrays ``first[key], count[key]`` over the scene key space (a gather instead
+        of two binary searches per scene pair); ``None`` when that space is too large."""
+        size = self._key_space()
+        if size > _MAX_TABLE:
+            return None
+        size += 1                        # a last, empty entry for out-of-range scene keys
+        start = np.r_[0, np.nonzero(keys[1:] != keys[:-1])[0] + 1]
+        uk = keys[start]
+        cnt = np.diff(np.r_[start, len(keys)])
+        ok = (uk >= 0) & (uk < size)
+        first = np.zeros(size, dtype=np.int32)
+        count = np.zeros(size, dtype=np.int32)
+        first[uk[ok]] = start[ok]
+        count[uk[ok]] = cnt[ok]
+        return first, count
 
     @property
     def model_points(self) -> np.ndarray:
@@ -330,7 +370,7 @@ class PPFMatcher:
         poses, votes = self._vote(ss, ssn)
         if len(poses) == 0:
             return []
-        clusters = self._cluster(poses, votes)
+        clusters = self._cluster(poses, votes, keep=max(1, self.n_refine))
         view = np.asarray(viewpoint, float)
         tree = cKDTree(sd)
         vs = sd - view
@@ -339,16 +379,21 @@ class PPFMatcher:
         rays = (cKDTree(vs / rng_s[:, None]), rng_s, 0.75 * step / float(np.median(rng_s)))
         results: list[tuple[np.ndarray, float]] = []
         top_votes = clusters[0][1]
-        for T, votes in clusters[: self.n_refine]:
-            variants = [T]
-            if self.check_flips:
-                variants += [T @ F for F in self._flips()]
-            # coarse ICP on the voting cloud for every variant, then fine ICP on the best
-            coarse = [self._icp(V, m.points, m.normals, sd, sdn, tree, view, 5)
-                      for V in variants]
-            scores = [self._verify(V, sd, sdn, tree, view, rays) for V in coarse]
-            R = self._icp(coarse[int(np.argmax(scores))], m.dense, m.dense_normals, sd, sdn,
-                          tree, view, self.icp_iterations)
+        # coarse ICP on the voting cloud for every variant of every cluster (one batch), then
+        # fine ICP on the dense model for the best-verified variant of each cluster (one batch)
+        heads = clusters[: self.n_refine]
+        if not heads:
+            return []
+        variants = np.stack([V for T, _ in heads
+                             for V in [T] + ([T @ F for F in self._flips()]
+                                             if self.check_flips else [])])
+        per = len(variants) // len(heads)
+        coarse = self._icp(variants, m.points, m.normals, sd, sdn, tree, view, 5)
+        scores = np.array([self._verify(V, sd, sdn, tree, view, rays) for V in coarse])
+        best = coarse[np.arange(len(heads)) * per + scores.reshape(len(heads), per).argmax(1)]
+        fine = self._icp(best, m.dense, m.dense_normals, sd, sdn, tree, view,
+                         self.icp_iterations)
+        for R, (_, votes) in zip(fine, heads):
             support = self._verify(R, sd, sdn, tree, view, rays)
             results.append((R, support * (votes / top_votes) ** self.vote_weight))
         results.sort(key=lambda r: -r[1])
@@ -360,63 +405,85 @@ class PPFMatcher:
         return kept[:top_k]
 
     def _vote(self, ss: np.ndarray, ssn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One hypothesis per scene reference point: the peak of its ``(m_r, alpha)``
+        accumulator, as a ``(R, 4, 4)`` pose array and the peak's votes.
+
+        Reference points are taken in blocks; a block's pairs come from one KD-tree range
+        query against the scene (no Python loop per reference point), its votes are expanded
+        with ``np.repeat`` and counted with one ``np.bincount`` into a dense ``(block, n_model,
+        2 n_angle)`` accumulator. ``alpha = alpha_m - alpha_s`` is binned exactly as
+        ``floor((alpha + pi) / d_angle) mod n_angle`` without forming ``alpha`` per vote: with
+        ``a = (alpha_m + pi) / d_angle`` and ``t = -alpha_s / d_angle`` (both mod ``n_angle``),
+        ``floor(a + t) = floor(a) + floor(t) + [frac(a) + frac(t) >= 1]``, which lies in
+        ``[0, 2 n_angle)``; the model's ``floor(a)`` is pre-packed with its reference index
+        (``_Model.code``) and the two halves of the accumulator are folded afterwards.
+        """
         m = self._m
         nm, na = len(m.points), self.angle_bins
         refs = np.arange(0, len(ss), self.scene_ref_step)
+        nr = len(refs)
         tree = cKDTree(ss)
-        nb = tree.query_ball_point(ss[refs], r=self.diameter)
-        lens = np.fromiter((len(x) for x in nb), dtype=np.int64, count=len(refs))
-        pr = np.repeat(np.arange(len(refs)), lens)            # local ref index per pair
-        pi = np.fromiter((k for x in nb for k in x), dtype=np.int64, count=int(lens.sum()))
-        keep = pi != refs[pr]
-        pr, pi = pr[keep], pi[keep]
-        if len(pr) == 0:
-            return np.zeros((0, 4, 4)), np.zeros(0)
-        r_idx = refs[pr]
-        d = ss[pi] - ss[r_idx]
-        d2 = np.einsum("ij,ij->i", d, d)
-        n1, n2 = ssn[r_idx], ssn[pi]
-        c12 = np.clip(np.einsum("ij,ij->i", n1, n2), -1.0, 1.0)
-        F = np.column_stack([np.sqrt(d2), _angle_from_dot(np.einsum("ij,ij->i", n1, d), d2),
-                             _angle_from_dot(np.einsum("ij,ij->i", n2, d), d2),
-                             np.arctan2(np.sqrt(np.maximum(1 - c12 * c12, 0.0)), c12)])
-        keys = self._pack(self._quantise(F))
-        lo = np.searchsorted(m.keys, keys, side="left")
-        hi = np.searchsorted(m.keys, keys, side="right")
-        cnt = hi - lo
         Rs_ref = _align_to_x(ssn[refs])
-        # only pairs whose feature the model has can vote; pr stays sorted (np.repeat order)
-        voting = cnt > 0
-        pr, lo, cnt, d = pr[voting], lo[voting], cnt[voting], d[voting]
-        alpha_s = -np.arctan2(np.einsum("ij,ij->i", Rs_ref[pr, 2], d),
-                              np.einsum("ij,ij->i", Rs_ref[pr, 1], d))
-        per_ref = np.bincount(pr, weights=cnt, minlength=len(refs))
-        # blocks of reference points whose votes fit in memory
-        best_mr = np.zeros(len(refs), dtype=np.int64)
-        best_ab = np.zeros(len(refs), dtype=np.int64)
-        best_v = np.zeros(len(refs))
-        cum = np.cumsum(per_ref)
-        if len(pr) == 0 or cum[-1] == 0:
-            return np.zeros((0, 4, 4)), np.zeros(0)
-        block_id = (cum - 1) // self.max_votes_per_block
-        pr_s, lo_s, cnt_s, as_s = pr, lo, cnt, alpha_s
-        bounds = np.searchsorted(pr_s, np.arange(len(refs) + 1))
-        for b in np.unique(block_id):
-            rsel = np.nonzero(block_id == b)[0]
-            r0, r1 = rsel[0], rsel[-1] + 1
-            a0, a1 = bounds[r0], bounds[r1]
-            c = cnt_s[a0:a1]
-            tot = int(c.sum())
+        best_mr = np.zeros(nr, dtype=np.int64)
+        best_ab = np.zeros(nr, dtype=np.int64)
+        best_v = np.zeros(nr)
+        width = nm * 2 * na                                   # accumulator cells per reference
+        per_block = max(1, min(nr, self.max_votes_per_block // width))
+        dd = 1.0 / (self.distance_step * self.diameter)
+        ia = 1.0 / self.angle_step
+        space = self._key_space()
+        # pairs longer than the model's longest distance bin have no key in the table
+        radius = min(self.diameter, (m.max_dist_bin + 1) * self.distance_step * self.diameter)
+        for r0 in range(0, nr, per_block):
+            r1 = min(nr, r0 + per_block)
+            blk = refs[r0:r1]
+            pairs = cKDTree(ss[blk]).sparse_distance_matrix(tree, radius,
+                                                            output_type="ndarray")
+            pr = pairs["i"]                                   # local reference index
+            pi = pairs["j"]
+            keep = pi != blk[pr]
+            pr, pi = pr[keep], pi[keep]
+            if len(pr) == 0:
+                continue
+            d = ss[pi] - ss[blk][pr]
+            d2 = np.einsum("ij,ij->i", d, d)
+            n1, n2 = ssn[blk][pr], ssn[pi]
+            c12 = np.clip(np.einsum("ij,ij->i", n1, n2), -1.0, 1.0)
+            # quantised feature (eq. 4), packed as in fit
+            k = np.floor(np.sqrt(d2) * dd).astype(np.int64)
+            k = k * na + np.floor(_angle_from_dot(np.einsum("ij,ij->i", n1, d), d2) * ia
+                                  ).astype(np.int64)
+            k = k * na + np.floor(_angle_from_dot(np.einsum("ij,ij->i", n2, d), d2) * ia
+                                  ).astype(np.int64)
+            k = k * na + np.floor(np.arctan2(np.sqrt(np.maximum(1 - c12 * c12, 0.0)), c12) * ia
+                                  ).astype(np.int64)
+            if m.table is not None:
+                k = np.minimum(k, space)                      # space: the empty entry
+                lo = m.table[0][k].astype(np.int64)
+                cnt = m.table[1][k].astype(np.int64)
+            else:
+                lo = np.searchsorted(m.keys, k, side="left")
+                cnt = np.searchsorted(m.keys, k, side="right") - lo
+            voting = cnt > 0                                  # only known features vote
+            pr, lo, cnt, d = pr[voting], lo[voting], cnt[voting], d[voting]
+            tot = int(cnt.sum())
             if tot == 0:
                 continue
-            rep = np.repeat(np.arange(a1 - a0), c)
-            offs = np.cumsum(c) - c
-            midx = lo_s[a0:a1][rep] + (np.arange(tot) - offs[rep])
-            alpha = m.alpha[midx] - as_s[a0:a1][rep]
-            ab = np.floor((alpha + np.pi) / self.angle_step).astype(np.int64) % na
-            lref = pr_s[a0:a1][rep] - r0
-            acc = np.bincount((lref * nm + m.ref[midx]) * na + ab,
-                              minlength=(r1 - r0) * nm * na).reshape(r1 - r0, nm * na)
+            R = Rs_ref[r0:r1][pr]
+            # t = -alpha_s / d_angle mod n_angle; the vote's bin is floor(a + t) mod n_angle
+            # with floor(a + t) = floor(a) + floor(t) + [frac(a) + frac(t) >= 1] < 2 n_angle
+            t = np.mod(np.arctan2(np.einsum("ij,ij->i", R[:, 2], d),
+                                  np.einsum("ij,ij->i", R[:, 1], d)) * ia, na)
+            ti = np.minimum(np.floor(t), na - 1)
+            tf = np.minimum(np.floor((t - ti) * _FRAC), _FRAC - 1)
+            base = (pr.astype(np.int64) * width + ti.astype(np.int64)) * _FRAC + tf.astype(np.int64)
+            starts = np.cumsum(cnt) - cnt
+            midx = np.repeat(lo - starts, cnt) + np.arange(tot)
+            # one add and one shift per vote: the carry of the fractions lands in the bin
+            idx = m.code[midx] + np.repeat(base, cnt)
+            idx >>= _SHIFT
+            acc = np.bincount(idx, minlength=(r1 - r0) * width).reshape(r1 - r0, nm, 2, na)
+            acc = (acc[:, :, 0] + acc[:, :, 1]).reshape(r1 - r0, nm * na)
             arg = acc.argmax(axis=1)
             best_v[r0:r1] = acc[np.arange(r1 - r0), arg]
             best_mr[r0:r1] = arg // na
@@ -437,27 +504,45 @@ class PPFMatcher:
         T[:, :3, 3] = t
         return T, best_v
 
-    def _cluster(self, poses: np.ndarray, votes: np.ndarray) -> list[tuple[np.ndarray, float]]:
-        """Greedy pose clustering (§4.5); clusters sorted by summed votes."""
+    def _cluster(self, poses: np.ndarray, votes: np.ndarray,
+                 keep: int | None = None) -> list[tuple[np.ndarray, float]]:
+        """Greedy pose clustering (§4.5); clusters sorted by summed votes (the first ``keep``).
+
+        Hypotheses in order of votes join the first cluster (in order of creation) whose first
+        pose is close. That is the same as taking heads one at a time: the first unassigned
+        hypothesis is the next head, and every unassigned hypothesis close to it joins it, so
+        the loop runs once per cluster over a boolean row, not once per pair of hypotheses.
+        Only the clusters returned get a mean pose."""
         order = np.argsort(-votes, kind="stable")
         poses, votes = poses[order], votes[order]
+        n = len(poses)
         t = poses[:, :3, 3]
-        dt = np.linalg.norm(t[:, None] - t[None], axis=-1)
-        tr = np.einsum("aij,bij->ab", poses[:, :3, :3], poses[:, :3, :3])
-        dr = np.arccos(np.clip((tr - 1) / 2, -1, 1))
-        close = (dt < self.cluster_translation * self.diameter) & (dr < self.cluster_rotation)
+        sq = np.einsum("ij,ij->i", t, t)
+        dt2 = sq[:, None] + sq[None, :] - 2 * (t @ t.T)
+        Rf = poses[:, :3, :3].reshape(n, 9)
+        tr = Rf @ Rf.T                                     # trace(R_a^T R_b)
+        # |dt| < c_t and angle < c_r, the latter as a bound on the trace (no arccos)
+        close = ((dt2 < (self.cluster_translation * self.diameter) ** 2)
+                 & (tr > 1 + 2 * np.cos(self.cluster_rotation)))
+        label = np.full(n, -1, dtype=np.int64)
         heads: list[int] = []
-        members: list[list[int]] = []
-        for k in range(len(poses)):
-            for c, h in enumerate(heads):
-                if close[k, h]:
-                    members[c].append(k)
-                    break
-            else:
-                heads.append(k)
-                members.append([k])
+        free = np.ones(n, dtype=bool)
+        h = 0
+        while h < n:
+            mem = close[h] & free
+            mem[h] = True
+            label[mem] = len(heads)
+            free[mem] = False
+            heads.append(h)
+            rest = np.flatnonzero(free[h + 1:])
+            if len(rest) == 0:
+                break
+            h = h + 1 + int(rest[0])
+        sums = np.bincount(label, weights=votes, minlength=len(heads))
+        top = np.argsort(-sums, kind="stable")[: len(heads) if keep is None else keep]
         out = []
-        for mem in members:
+        for c in top:
+            mem = np.flatnonzero(label == c)
             w = votes[mem]
             tt = (t[mem] * w[:, None]).sum(axis=0) / w.sum()
             q = Rotation.from_matrix(poses[mem, :3, :3]).as_quat()
@@ -468,7 +553,6 @@ class PPFMatcher:
             T[:3, :3] = Rotation.from_quat(qa).as_matrix()
             T[:3, 3] = tt
             out.append((T, float(w.sum())))
-        out.sort(key=lambda x: -x[1])
         return out
 
     def _flips(self) -> list[np.ndarray]:
@@ -488,40 +572,71 @@ class PPFMatcher:
              sd: np.ndarray, sdn: np.ndarray, tree: cKDTree, view: np.ndarray,
              iterations: int) -> np.ndarray:
         """Trimmed point-to-plane ICP of the model points that face ``view`` onto the scene;
-        correspondences need compatible normals (within 60 degrees)."""
-        T = T.copy()
+        correspondences need compatible normals (within 60 degrees). ``T`` is one pose
+        ``(4, 4)`` or a batch ``(V, 4, 4)``; a batch is refined together (one KD-tree query and
+        one batched 6x6 solve per iteration for all poses), each pose exactly as it would be
+        alone: it stops moving once it has fewer than 6 correspondences or a negligible step."""
+        single = T.ndim == 2
+        T = np.array(T, dtype=float).reshape(-1, 4, 4)
+        nv, nm = len(T), len(model)
         radius = 0.1 * self.diameter
         floor = 1.5 * self.verify_distance * self.diameter
+        active = np.ones(nv, dtype=bool)
+        eye6 = np.eye(6)
         for it in range(iterations):
-            p = model @ T[:3, :3].T + T[:3, 3]
-            pn = model_normals @ T[:3, :3].T
-            facing = np.einsum("ij,ij->i", pn, view - p) > 0
-            d, idx = tree.query(p[facing], distance_upper_bound=radius)
+            av = np.flatnonzero(active)
+            if len(av) == 0:
+                break
+            Ta = T[av]
+            Rt = Ta[:, :3, :3].transpose(0, 2, 1)
+            p = model @ Rt + Ta[:, None, :3, 3]
+            pn = model_normals @ Rt
+            facing = ((view - p) * pn).sum(axis=2) > 0
+            vid = np.nonzero(facing)[0]
+            src, nsrc = p[facing], pn[facing]
+            d, idx = tree.query(src, distance_upper_bound=radius)
             ok = np.isfinite(d)
-            src, nsrc = p[facing][ok], pn[facing][ok]
+            vid, src, nsrc = vid[ok], src[ok], nsrc[ok]
             dst, nrm = sd[idx[ok]], sdn[idx[ok]]
             agree = np.einsum("ij,ij->i", nsrc, nrm) > 0.5
-            src, dst, nrm = src[agree], dst[agree], nrm[agree]
-            if len(src) < 6:
+            vid, src, dst, nrm = vid[agree], src[agree], dst[agree], nrm[agree]
+            cnt = np.bincount(vid, minlength=len(av))
+            enough = cnt >= 6
+            active[av[~enough]] = False
+            if not enough.any():
                 break
             # linearise about the centroid: rotations a surface does not fix (about a sphere's
             # centre, a cone's axis) are then a pure null space, which the damping zeroes
-            c = src.mean(axis=0)
-            A = np.hstack([np.cross(src - c, nrm), nrm])
+            c = np.column_stack([np.bincount(vid, weights=src[:, k], minlength=len(av))
+                                 for k in range(3)]) / np.maximum(cnt, 1)[:, None]
+            A = np.hstack([np.cross(src - c[vid], nrm), nrm])
             b = np.einsum("ij,ij->i", dst - src, nrm)
-            H = A.T @ A
+            AA = (A[:, :, None] * A[:, None, :]).reshape(len(A), 36)
+            H = np.stack([np.bincount(vid, weights=AA[:, k], minlength=len(av))
+                          for k in range(36)], axis=1).reshape(-1, 6, 6)
+            g = np.stack([np.bincount(vid, weights=A[:, k] * b, minlength=len(av))
+                          for k in range(6)], axis=1)
+            sel = np.flatnonzero(enough)
+            Hs = H[sel] + (1e-6 * np.trace(H[sel], axis1=1, axis2=2) / 6)[:, None, None] * eye6
             try:
-                x = np.linalg.solve(H + 1e-6 * np.trace(H) / 6 * np.eye(6), A.T @ b)
+                x = np.linalg.solve(Hs, g[sel][:, :, None])[:, :, 0]
             except np.linalg.LinAlgError:
-                break
-            D = np.eye(4)
-            D[:3, :3] = Rotation.from_rotvec(x[:3]).as_matrix()
-            D[:3, 3] = x[3:] + c - D[:3, :3] @ c
-            T = D @ T
+                x = np.zeros((len(sel), 6))
+                for k, s in enumerate(sel):
+                    try:
+                        x[k] = np.linalg.solve(Hs[k], g[s])
+                    except np.linalg.LinAlgError:
+                        active[av[s]] = False
+            D = np.tile(np.eye(4), (len(sel), 1, 1))
+            D[:, :3, :3] = Rotation.from_rotvec(x[:, :3]).as_matrix()
+            cs = c[sel]
+            D[:, :3, 3] = x[:, 3:] + cs - np.einsum("vij,vj->vi", D[:, :3, :3], cs)
+            upd = active[av[sel]]
+            tgt = av[sel][upd]
+            T[tgt] = np.einsum("vij,vjk->vik", D[upd], T[tgt])
             radius = max(radius * 0.6, floor)
-            if np.linalg.norm(x) < 1e-7:
-                break
-        return T
+            active[av[sel][np.linalg.norm(x, axis=1) < 1e-7]] = False
+        return T[0] if single else T
 
     def _verify(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree,
                 view: np.ndarray, rays: tuple[cKDTree, np.ndarray, float]) -> float:
