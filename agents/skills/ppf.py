@@ -14,11 +14,14 @@ cloud online:
    ``s_i`` within one model diameter, the model pairs with the same key vote for
    ``(m_r, alpha)`` with ``alpha = alpha_m - alpha_s``. ``alpha_x`` is the angle that rotates the
    second point of a pair about the x axis into the half-plane ``y > 0, z = 0`` once the
-   reference point is moved to the origin and its normal turned onto +x. All pairs of a block of
-   reference points are voted at once with ``np.bincount`` over a flat accumulator — no Python
-   loop per pair. Each reference point yields its accumulator peak as a pose hypothesis.
+   reference point is moved to the origin and its normal turned onto +x. Reference points are
+   taken in blocks: one KD-tree range query gives a block's pairs, a dense key table gives each
+   pair's model bucket, and all its votes are counted with one ``np.bincount`` over a flat
+   accumulator — no Python loop per reference point or pair (see ``_vote``). Each reference
+   point yields its accumulator peak as a pose hypothesis.
 4. **Pose clustering** (§4.5): hypotheses sorted by votes join the first cluster whose first
-   pose lies within ``cluster_translation * diameter`` and ``cluster_rotation`` radians; a
+   pose lies within ``cluster_translation * diameter`` and ``cluster_rotation`` radians (run as
+   one boolean-row pass per cluster head); a
    cluster's pose is the vote-weighted mean (translations averaged, rotations by the
    eigenvector quaternion mean), its score the sum of votes — the "clustered and averaged poses"
    of the seed's Fig. 20.
@@ -50,6 +53,37 @@ Choices where the seed is silent (and why):
   otherwise dominate the voting cost; ``bucket_cap=None`` keeps every pair;
 * the model table's features come from matrix products over all ordered pairs (no per-pair
   cross products), the scene's from dot products (``|n x d|^2 = |d|^2 - (n . d)^2``).
+
+Where the time goes (profiled with cProfile and per-line timers on a 2-core machine, sampling
+step 0.05; "dense" is a 52 000-point cloud of a 22 cm bin with its floor kept, 7 600 points
+after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million votes):
+
+* before this version, matching took 3.3-6 s per dense scene and about 1 s per benchmark scene
+  (floor removed). Voting was 65-75 % of it: building the pair list from
+  ``query_ball_point``'s Python lists (``np.fromiter`` over 2.4 M indices, 0.2-0.4 s), two
+  ``searchsorted`` calls per pair into the 250 000-entry table (0.3 s), and ten full-length
+  temporaries per vote (index expansion, ``alpha``, ``floor``, ``mod``, the accumulator key) in
+  4-million-vote blocks whose accumulators outgrew the cache. Pose clustering (10-15 %) looped
+  in Python over (hypothesis, head) pairs and built a rotation mean for all ~1 300 clusters,
+  of which 8 are used. ICP and verification took 10 % (40 ICP calls, mostly KD-tree queries),
+  and ``voxel_downsample``'s ``np.unique(axis=0)`` plus ``np.add.at`` 0.15 s per scene.
+* now: each block's pairs come from one ``sparse_distance_matrix`` call of the block's
+  reference points against the scene tree; the pairing radius is cut (losslessly) to the
+  model's longest distance bin, which drops a third of the pairs for parts whose longest chord
+  is shorter than the box diagonal; the model bucket of a key is a gather from a dense
+  ``(first, count)`` table over the whole key space (``_MAX_TABLE`` entries at most, else
+  ``searchsorted``); ``floor((alpha + pi) / d_angle)`` is formed per vote by one add and one
+  shift of packed fixed-point codes (see ``_vote``; the same bins as before up to a 2^-16 bin
+  tie); blocks hold at most ``max_votes_per_block`` accumulator cells. Clustering loops once per
+  head over boolean rows and averages only the clusters it returns; all coarse ICP variants (8
+  clusters x 4 flips) run as one batch, as do the 8 fine ICPs. The hypotheses, clusters and
+  refined poses are those of the previous version (votes equal, poses within 1e-12).
+* what remains on a dense scene: voting about two thirds (half of it the per-vote expansion
+  and ``bincount`` over 20 M votes, half the per-pair feature arithmetic over 1.5 M pairs), ICP
+  and verification a quarter (KD-tree queries of ~120 000 model points, already batched), the
+  rest sub-sampling, trees and clustering. Fewer votes need fewer reference points or pairs:
+  every 10th instead of every 5th reference point halves the voting time but lost 1 of 29
+  targets at least 25 % visible on the benchmark scenes, so the default stays at 5.
 """
 
 from __future__ import annotations
