@@ -78,12 +78,23 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
   head over boolean rows and averages only the clusters it returns; all coarse ICP variants (8
   clusters x 4 flips) run as one batch, as do the 8 fine ICPs. The hypotheses, clusters and
   refined poses are those of the previous version (votes equal, poses within 1e-12).
-* what remains on a dense scene: voting about two thirds (half of it the per-vote expansion
-  and ``bincount`` over 20 M votes, half the per-pair feature arithmetic over 1.5 M pairs), ICP
-  and verification a quarter (KD-tree queries of ~120 000 model points, already batched), the
-  rest sub-sampling, trees and clustering. Fewer votes need fewer reference points or pairs:
-  every 10th instead of every 5th reference point halves the voting time but lost 1 of 29
-  targets at least 25 % visible on the benchmark scenes, so the default stays at 5.
+* then (second pass, same dense scenes, 0.86 s -> 0.45 s median in isolation): blocks of at
+  most 500 000 accumulator cells (``max_votes_per_block``; 4 million spilled out of the cache:
+  voting 0.62 s -> 0.44 s, smaller blocks lose to per-block overhead); the pair features from
+  1-D coordinate arrays (a gather from an ``(N, 3)`` array costs ~13 ns per row, from a 1-D
+  array under 1 ns, and ``einsum`` over gathered rows ~35 ns per pair) in float32 with int32
+  keys (the poses on the six dense scenes came out bit-identical); the per-vote expansion
+  in place with int32 model indices; the ICP's per-pose sums as one ``np.add.reduceat`` over
+  the sorted correspondences instead of 45 ``bincount`` calls (poses within 1e-12).
+* what remains on a dense scene (about 0.45 s): voting 0.29 s — the per-vote expansion
+  (two ``repeat``, a gather, add, shift: 0.08 s), ``bincount`` (0.05 s) and the fold and
+  argmax over the 45 million accumulator cells (0.04 s), the range queries (0.03 s), pair
+  features and alpha (0.08 s); ICP and verification 0.12 s, nearly all of it ~150 000
+  ``cKDTree.query`` calls' worth of points at ~0.6-0.8 us each (leaf size and balancing
+  make no difference); clustering 0.02 s, sub-sampling and trees 0.03 s. Fewer votes need
+  fewer reference points or pairs: every 10th instead of every 5th reference point halves the
+  voting time but lost 1 of 29 targets at least 25 % visible on the benchmark scenes, so the
+  default stays at 5.
 """
 
 from __future__ import annotations
@@ -220,7 +231,7 @@ class PPFMatcher:
                  n_refine: int = 8, icp_iterations: int = 12, verify_distance: float = 0.04,
                  check_flips: bool = True, bucket_cap: int | None = 48,
                  vote_weight: float = 0.5,
-                 max_votes_per_block: int = 4_000_000) -> None:
+                 max_votes_per_block: int = 500_000) -> None:
         for name, val in (("sampling_step", sampling_step), ("distance_step", distance_step)):
             if not 0 < val < 1:
                 raise ValueError(f"{name} must be in (0, 1) (a fraction of the model diameter), "
@@ -468,6 +479,18 @@ class PPFMatcher:
         space = self._key_space()
         # pairs longer than the model's longest distance bin have no key in the table
         radius = min(self.diameter, (m.max_dist_bin + 1) * self.distance_step * self.diameter)
+        # coordinates as separate 1-D arrays: a gather from a 1-D array is several times
+        # cheaper than one of rows from an (N, 3) array, and the pair arithmetic is elementwise
+        # cheaper still in float32 (points relative to their mean): a feature or alpha moves
+        # by ~1e-7 of a bin, so a pair changes bin only when it lies that close to a border
+        f32 = np.float32
+        P = [np.ascontiguousarray(ss[:, c] - ss[:, c].mean(), dtype=f32) for c in range(3)]
+        N = [np.ascontiguousarray(ssn[:, c], dtype=f32) for c in range(3)]
+        RY = [np.ascontiguousarray(Rs_ref[:, 1, c], dtype=f32) for c in range(3)]
+        RZ = [np.ascontiguousarray(Rs_ref[:, 2, c], dtype=f32) for c in range(3)]
+        dd, ia = f32(dd), f32(ia)
+        kt = np.int32 if (space + 1) * na < 2 ** 31 else np.int64   # packed key dtype
+        ar = np.arange(0, dtype=np.int32)
         for r0 in range(0, nr, per_block):
             r1 = min(nr, r0 + per_block)
             blk = refs[r0:r1]
@@ -479,18 +502,20 @@ class PPFMatcher:
             pr, pi = pr[keep], pi[keep]
             if len(pr) == 0:
                 continue
-            d = ss[pi] - ss[blk][pr]
-            d2 = np.einsum("ij,ij->i", d, d)
-            n1, n2 = ssn[blk][pr], ssn[pi]
-            c12 = np.clip(np.einsum("ij,ij->i", n1, n2), -1.0, 1.0)
+            gr = blk[pr]                                      # global reference index
+            d = [P[c][pi] - P[c][gr] for c in range(3)]
+            d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+            n1 = [N[c][gr] for c in range(3)]
+            n2 = [N[c][pi] for c in range(3)]
+            c12 = np.clip(n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2], -1.0, 1.0)
+            dot1 = n1[0] * d[0] + n1[1] * d[1] + n1[2] * d[2]
+            dot2 = n2[0] * d[0] + n2[1] * d[1] + n2[2] * d[2]
             # quantised feature (eq. 4), packed as in fit
-            k = np.floor(np.sqrt(d2) * dd).astype(np.int64)
-            k = k * na + np.floor(_angle_from_dot(np.einsum("ij,ij->i", n1, d), d2) * ia
-                                  ).astype(np.int64)
-            k = k * na + np.floor(_angle_from_dot(np.einsum("ij,ij->i", n2, d), d2) * ia
-                                  ).astype(np.int64)
-            k = k * na + np.floor(np.arctan2(np.sqrt(np.maximum(1 - c12 * c12, 0.0)), c12) * ia
-                                  ).astype(np.int64)
+            k = (np.sqrt(d2) * dd).astype(kt)          # all >= 0: truncation = floor
+            k = k * na + (_angle_from_dot(dot1, d2) * ia).astype(kt)
+            k = k * na + (_angle_from_dot(dot2, d2) * ia).astype(kt)
+            k = k * na + (np.arctan2(np.sqrt(np.maximum(1 - c12 * c12, 0.0)), c12) * ia
+                          ).astype(kt)
             if m.table is not None:
                 k = np.minimum(k, space)                      # space: the empty entry
                 lo = m.table[0][k].astype(np.int64)
@@ -498,23 +523,30 @@ class PPFMatcher:
             else:
                 lo = np.searchsorted(m.keys, k, side="left")
                 cnt = np.searchsorted(m.keys, k, side="right") - lo
-            voting = cnt > 0                                  # only known features vote
-            pr, lo, cnt, d = pr[voting], lo[voting], cnt[voting], d[voting]
+            voting = np.flatnonzero(cnt > 0)                  # only known features vote
+            pr, lo, cnt = pr[voting], lo[voting], cnt[voting]
             tot = int(cnt.sum())
             if tot == 0:
                 continue
-            R = Rs_ref[r0:r1][pr]
+            d = [x[voting] for x in d]
+            ir = pr + r0                                      # index into refs
+            ry = RY[0][ir] * d[0] + RY[1][ir] * d[1] + RY[2][ir] * d[2]
+            rz = RZ[0][ir] * d[0] + RZ[1][ir] * d[1] + RZ[2][ir] * d[2]
             # t = -alpha_s / d_angle mod n_angle; the vote's bin is floor(a + t) mod n_angle
             # with floor(a + t) = floor(a) + floor(t) + [frac(a) + frac(t) >= 1] < 2 n_angle
-            t = np.mod(np.arctan2(np.einsum("ij,ij->i", R[:, 2], d),
-                                  np.einsum("ij,ij->i", R[:, 1], d)) * ia, na)
+            t = np.mod(np.arctan2(rz, ry) * ia, na)
             ti = np.minimum(np.floor(t), na - 1)
             tf = np.minimum(np.floor((t - ti) * _FRAC), _FRAC - 1)
             base = (pr.astype(np.int64) * width + ti.astype(np.int64)) * _FRAC + tf.astype(np.int64)
             starts = np.cumsum(cnt) - cnt
-            midx = np.repeat(lo - starts, cnt) + np.arange(tot)
+            if len(ar) < tot:
+                ar = np.arange(2 * tot, dtype=np.int32)
+            # model pair indices as int32 (half the memory traffic of the per-vote expansion)
+            midx = np.repeat((lo - starts).astype(np.int32), cnt)
+            midx += ar[:tot]
             # one add and one shift per vote: the carry of the fractions lands in the bin
-            idx = m.code[midx] + np.repeat(base, cnt)
+            idx = m.code.take(midx)
+            idx += np.repeat(base, cnt)
             idx >>= _SHIFT
             acc = np.bincount(idx, minlength=(r1 - r0) * width).reshape(r1 - r0, nm, 2, na)
             acc = (acc[:, :, 0] + acc[:, :, 1]).reshape(r1 - r0, nm * na)
@@ -641,15 +673,22 @@ class PPFMatcher:
                 break
             # linearise about the centroid: rotations a surface does not fix (about a sphere's
             # centre, a cone's axis) are then a pure null space, which the damping zeroes
-            c = np.column_stack([np.bincount(vid, weights=src[:, k], minlength=len(av))
-                                 for k in range(3)]) / np.maximum(cnt, 1)[:, None]
+            # per-pose sums as segment sums (vid is sorted): one reduceat instead of a bincount
+            # per column, adding in the same order
+            seg = np.flatnonzero(np.r_[True, vid[1:] != vid[:-1]])
+            pres = vid[seg]
+            c = np.zeros((len(av), 3))
+            c[pres] = np.add.reduceat(src, seg, axis=0)
+            c /= np.maximum(cnt, 1)[:, None]
             A = np.hstack([np.cross(src - c[vid], nrm), nrm])
             b = np.einsum("ij,ij->i", dst - src, nrm)
-            AA = (A[:, :, None] * A[:, None, :]).reshape(len(A), 36)
-            H = np.stack([np.bincount(vid, weights=AA[:, k], minlength=len(av))
-                          for k in range(36)], axis=1).reshape(-1, 6, 6)
-            g = np.stack([np.bincount(vid, weights=A[:, k] * b, minlength=len(av))
-                          for k in range(6)], axis=1)
+            W = np.empty((len(A), 42))
+            W[:, :36] = (A[:, :, None] * A[:, None, :]).reshape(len(A), 36)
+            W[:, 36:] = A * b[:, None]
+            S = np.zeros((len(av), 42))
+            S[pres] = np.add.reduceat(W, seg, axis=0)
+            H = S[:, :36].reshape(-1, 6, 6)
+            g = S[:, 36:]
             sel = np.flatnonzero(enough)
             Hs = H[sel] + (1e-6 * np.trace(H[sel], axis1=1, axis2=2) / 6)[:, None, None] * eye6
             try:
