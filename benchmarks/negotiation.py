@@ -218,9 +218,7 @@ def ea_area_factory(config: str = "negotiate_area_2", seed: int = 0):
     """(one EA negotiation as a function, its settings) on a bundled ``negotiate`` config, built
     the way the ``negotiate`` kind builds it; None when the experiments package is missing."""
     try:
-        from evolution import EAConfig
         from experiments.config import find_config, parse_toml, validate
-        from negotiation import NegotiatorConfig
         src = find_config(config)
     except Exception:
         return None
@@ -228,9 +226,7 @@ def ea_area_factory(config: str = "negotiate_area_2", seed: int = 0):
     task_spec, robot_specs = cfg.instance(seed)
     task = task_spec.build()
     robots = [r.build() for r in robot_specs]
-    ncfg = NegotiatorConfig(delta=cfg.delta, enumerate_limit=cfg.enumerate_limit,
-                            ea=EAConfig(pop_size=cfg.pop_size, generations=cfg.generations,
-                                        elite=min(2, cfg.pop_size - 1), mutation_rate=0.3))
+    ncfg = cfg.negotiator_config()
 
     def run() -> tuple[int, bool]:
         res = negotiate(task, robots, rng=np.random.default_rng(seed), config=ncfg,

@@ -249,3 +249,14 @@ def first_seed(run_) -> Any:
         if s in have:
             return s
     return have[0] if have else (seeds[0] if isinstance(seeds, list) and seeds else 0)
+
+
+def trajectories(ax, samples: list[dict], names: list[str], colour: dict) -> None:
+    """Each robot's path from ``sample`` records (``pos``: name -> [x, y], m), a dot at its start."""
+    import numpy as np
+
+    for n in names:
+        tr = np.array([s["pos"][n] for s in samples if n in s["pos"]])
+        if len(tr):
+            ax.plot(tr[:, 0], tr[:, 1], color=colour[n], lw=1.2, label=n)
+            ax.scatter(tr[:1, 0], tr[:1, 1], color=colour[n], marker="o", s=25)

@@ -38,7 +38,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from experiments.plotting import by_seed, first_seed, per_seed_summaries, pyplot, save, seed_band, seed_bars
+from experiments.plotting import by_seed, first_seed, per_seed_summaries, pyplot, save, seed_band, seed_bars, trajectories
 from experiments.plotting import colour as cycle_colour
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 
@@ -373,11 +373,7 @@ def plot(runs, out_dir: Path) -> list[Path]:
                             ax.scatter([ox], [oy], marker="s", s=30 + 4 * mass, color=colour.get(n, "k"),
                                        edgecolor="k", zorder=4)
             samples = [r for r in recs if r.get("type") == "sample" and r["method"] == m]
-            for n in names:
-                tr = np.array([s["pos"][n] for s in samples if n in s["pos"]])
-                if len(tr):
-                    ax.plot(tr[:, 0], tr[:, 1], color=colour[n], lw=1.2, label=n)
-                    ax.scatter(tr[:1, 0], tr[:1, 1], color=colour[n], marker="o", s=25)
+            trajectories(ax, samples, names, colour)
             for e in ev:
                 if e["event"] == "failure" and samples:
                     last = [s["pos"][e["robot"]] for s in samples if e["robot"] in s["pos"]]

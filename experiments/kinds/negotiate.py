@@ -278,6 +278,15 @@ class NegotiateConfig(ExperimentConfig):
             raise ValueError(f"robot names must be distinct, got {names}")
         return v
 
+    def negotiator_config(self):
+        """The :class:`negotiation.NegotiatorConfig` every seat of this config negotiates with."""
+        from evolution import EAConfig
+        from negotiation import NegotiatorConfig
+
+        return NegotiatorConfig(delta=self.delta, enumerate_limit=self.enumerate_limit,
+                                ea=EAConfig(pop_size=self.pop_size, generations=self.generations,
+                                            elite=min(2, self.pop_size - 1), mutation_rate=0.3))
+
     def instance(self, seed: int) -> tuple[TaskSpec, list[RobotSpec]]:
         """The task and team seed ``seed`` negotiates: the fixed ones, or the seed's random draw."""
         if self.random is None:
@@ -320,16 +329,13 @@ def starved_robots(dims: dict[str, float], shares: dict[str, float], total: floa
 
 
 def run(cfg: NegotiateConfig, seed: int, log) -> dict:
-    from evolution import EAConfig
-    from negotiation import NegotiatorConfig, centralized_plan, negotiate, plan_ratios
+    from negotiation import centralized_plan, negotiate, plan_ratios
 
     t0 = time.perf_counter()
     task_spec, robot_specs = cfg.instance(seed)
     task = task_spec.build()
     robots = [r.build() for r in robot_specs]
-    ncfg = NegotiatorConfig(delta=cfg.delta, enumerate_limit=cfg.enumerate_limit,
-                            ea=EAConfig(pop_size=cfg.pop_size, generations=cfg.generations,
-                                        elite=min(2, cfg.pop_size - 1), mutation_rate=0.3))
+    ncfg = cfg.negotiator_config()
     with log.progress(cfg.max_rounds, "negotiate") as bar:
         def on_round(rec: dict) -> None:
             log.record(**rec)

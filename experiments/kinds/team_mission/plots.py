@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.plotting import colour, per_seed_summaries, pyplot, save, seed_bars
+from experiments.plotting import colour, per_seed_summaries, pyplot, save, seed_bars, trajectories
 
 LABEL_COLOURS = {"travel": "0.75", "work": "tab:green", "skill": "tab:purple", "wait": "tab:orange",
                  "idle": "white"}
@@ -90,11 +90,7 @@ def _map(plt, recs, out_dir: Path, seed0) -> Path | None:
             if j["to"]:
                 ax.annotate("", j["to"], xytext=j["at"], arrowprops=dict(arrowstyle="->", color="tab:blue", lw=0.7))
         samples = [r for r in recs if r.get("type") == "sample" and r["method"] == m]
-        for n in names:
-            tr = np.array([s["pos"][n] for s in samples if n in s["pos"]])
-            if len(tr):
-                ax.plot(tr[:, 0], tr[:, 1], color=colour[n], lw=1.2, label=n)
-                ax.scatter(tr[:1, 0], tr[:1, 1], color=colour[n], marker="o", s=25)
+        trajectories(ax, samples, names, colour)
         ax.set_xlim(0, mp["width"])
         ax.set_ylim(0, mp["height"])
         ax.set_aspect("equal")
