@@ -95,8 +95,8 @@ class Ecosystem:
         self.s = settings
         self.dt = settings.tick_dt
         self.alpha = float(1.0 - np.exp(-self.dt / EMA_TAU))
-        self.window = settings.ticks(settings.faults.window)
-        self.max_age = settings.ticks(settings.max_age)
+        self.window = settings.to_ticks(settings.faults.window)
+        self.max_age = settings.to_ticks(settings.max_age)
         self.world = World(friction=settings.arena.friction)
         self.provision = dict(settings.bank)
         self.events: list[dict] = []

@@ -79,7 +79,8 @@ def motion_mismatch(speed: float, track: float, expected_speed: float, expected_
 
 
 def relearn(body: Genome, locked: set, school: SchoolSettings, cfg: FaultSettings,
-            rng: np.random.Generator, *, substeps: int) -> tuple[Genome, StageReport]:
+            rng: np.random.Generator, *, substeps: int,
+            physics=None) -> tuple[Genome, StageReport]:
     """Re-learn to move with what is left; returns the new body genome and the report."""
     return learn_stage(body, "move", school, rng, substeps=substeps,
-                       generations=cfg.generations, locked=locked)
+                       generations=cfg.generations, locked=locked, physics=physics)

@@ -28,7 +28,7 @@ from ecosystem.world import POST_HEIGHT, POST_RADIUS
 from modules.brain import BrainBatch
 from modules.genome import Genome, layout
 from modules.parts import HEAD
-from modules.phenotype import World, build, remove
+from modules.phenotype import SOLVER_ITERATIONS, TIME_STEP, World, build, remove
 
 __all__ = ["SandboxResult", "rollout", "self_collides"]
 
@@ -51,9 +51,13 @@ class SandboxResult:
 _POOL: list[World] = []
 
 
-def _worlds(n: int) -> list[World]:
+def _worlds(n: int, time_step: float, solver_iterations: int) -> list[World]:
+    """``n`` pooled worlds with the given physics (a world whose physics differ is rebuilt)."""
     while len(_POOL) < n:
-        _POOL.append(World())
+        _POOL.append(World(time_step=time_step, solver_iterations=solver_iterations))
+    for w in _POOL[:n]:
+        if w.time_step != time_step or w.solver_iterations != solver_iterations:
+            w.time_step, w.solver_iterations = float(time_step), int(solver_iterations)
     return _POOL[:n]
 
 
@@ -86,14 +90,18 @@ def self_collides(robot, genome: Genome, penetration: float) -> bool:
 def rollout(genomes: list[Genome], seconds: float, *, substeps: int, target: str | None = None,
             distance: float = 0.8, locked: list[set] | None = None,
             check_self_collision: bool = False, penetration: float = 0.005,
-            friction: float = 1.0) -> list[SandboxResult]:
+            friction: float = 1.0, physics=None) -> list[SandboxResult]:
     """Roll every genome out alone for ``seconds`` s; see the module docstring. ``locked``:
-    per genome, the DOF keys ``(path, k)`` held locked (a fault being re-learned)."""
+    per genome, the DOF keys ``(path, k)`` held locked (a fault being re-learned);
+    ``physics``: an :class:`ecosystem.settings.PhysicsSettings` (None: the default engine
+    step and iterations)."""
     if target not in TARGETS:
         raise ValueError(f"target must be one of {TARGETS}, got {target!r}")
     if not genomes:
         return []
-    worlds = _worlds(len(genomes))
+    ts = TIME_STEP if physics is None else physics.time_step
+    iters = SOLVER_ITERATIONS if physics is None else physics.solver_iterations
+    worlds = _worlds(len(genomes), ts, iters)
     robots = []
     try:
         for w in worlds[:len(genomes)]:

@@ -64,8 +64,9 @@ def stage_fitness(stage: str, res: SandboxResult, seconds: float) -> float:
 
 def learn_stage(genome: Genome, stage: str, cfg: SchoolSettings, rng: np.random.Generator, *,
                 substeps: int, generations: int | None = None,
-                locked: set | None = None) -> tuple[Genome, StageReport]:
-    """One school stage on ``genome``'s brain; returns the taught genome and the report."""
+                locked: set | None = None, physics=None) -> tuple[Genome, StageReport]:
+    """One school stage on ``genome``'s brain; returns the taught genome and the report.
+    ``physics``: the sandbox's :class:`ecosystem.settings.PhysicsSettings` (None: default)."""
     if stage not in _TARGET:
         raise ValueError(f"unknown school stage {stage!r}; stages are {list(_TARGET)}")
     gens = cfg.generations if generations is None else generations
@@ -77,7 +78,7 @@ def learn_stage(genome: Genome, stage: str, cfg: SchoolSettings, rng: np.random.
         gs = [with_params(genome, r) for r in rows]
         res = rollout(gs, cfg.seconds, substeps=substeps, target=_TARGET[stage],
                       distance=cfg.target_distance,
-                      locked=[locked or set()] * len(gs))
+                      locked=[locked or set()] * len(gs), physics=physics)
         return np.array([stage_fitness(stage, r, cfg.seconds) for r in res])
 
     def children() -> np.ndarray:
@@ -104,12 +105,12 @@ def learn_stage(genome: Genome, stage: str, cfg: SchoolSettings, rng: np.random.
 
 
 def school(genome: Genome, cfg: SchoolSettings, rng: np.random.Generator, *,
-           substeps: int) -> tuple[Genome, list[StageReport]]:
+           substeps: int, physics=None) -> tuple[Genome, list[StageReport]]:
     """All stages of ``cfg.stages`` in order; returns the taught genome and one report per
     stage."""
     reports = []
     g = genome
     for stage in cfg.stages:
-        g, rep = learn_stage(g, stage, cfg, rng, substeps=substeps)
+        g, rep = learn_stage(g, stage, cfg, rng, substeps=substeps, physics=physics)
         reports.append(rep)
     return g, reports

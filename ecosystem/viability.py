@@ -32,14 +32,14 @@ class Verdict:
 
 
 def viability_test(genome: Genome, cfg: ViabilitySettings, *, substeps: int,
-                   max_modules: int = 64) -> Verdict:
+                   max_modules: int = 64, physics=None) -> Verdict:
     """Test ``genome`` in a sandbox; see the module docstring."""
     try:
         validate(genome)
         if genome.num_modules > max_modules:
             raise InvalidGenome(f"{genome.num_modules} modules > {max_modules}")
         (res,) = rollout([genome], cfg.seconds, substeps=substeps, check_self_collision=True,
-                         penetration=cfg.penetration)
+                         penetration=cfg.penetration, physics=physics)
     except (InvalidGenome, RuntimeError, TypeError):
         return Verdict(False, "cannot_build", 0.0)
     if res.self_collision:

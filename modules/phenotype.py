@@ -39,9 +39,10 @@ from modules.parts import CELL, FACE_DIRS, HEAD, MODULE_TYPES, face_rotation
 from modules.terrain import RoughTerrain, add_heightfield, terrain_heights
 
 __all__ = ["World", "Robot", "build", "remove", "read_ranges", "head_poses", "apply_targets",
-           "joint_states", "TIME_STEP", "SERVO_KP"]
+           "joint_states", "TIME_STEP", "SOLVER_ITERATIONS", "SERVO_KP"]
 
 TIME_STEP = 1.0 / 240.0
+SOLVER_ITERATIONS = 50
 SERVO_KP = 8.0          # 1/s: commanded velocity per rad of position error
 YOKE_MASS = 0.01        # kg, taken from the joint module's mass
 
@@ -76,14 +77,17 @@ class World:
     ``terrain``: None (default) for the flat plane, or a :class:`modules.terrain.RoughTerrain`
     to stand on that heightfield instead (same settings and friction; its start pad is at
     height 0, the plane's level). ``plane`` is the ground's body id either way.
+    ``time_step`` (s) and ``solver_iterations`` set the engine (default 1/240 s, 50).
     """
 
     def __init__(self, time_step: float = TIME_STEP, friction: float = 1.0,
-                 terrain: "RoughTerrain | None" = None) -> None:
+                 terrain: "RoughTerrain | None" = None,
+                 solver_iterations: int = SOLVER_ITERATIONS) -> None:
         self._conn = DirectClient()          # quiet DIRECT connect (modules.bullet)
         self.client = self._conn.id
         self.time_step = float(time_step)
         self.friction = float(friction)
+        self.solver_iterations = int(solver_iterations)
         if terrain is not None and not isinstance(terrain, RoughTerrain):
             raise TypeError(f"terrain must be None (flat) or a RoughTerrain, got {terrain!r}")
         self.terrain = terrain
@@ -99,7 +103,8 @@ class World:
         c = self.client
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
-        pb.setPhysicsEngineParameter(fixedTimeStep=self.time_step, numSolverIterations=50,
+        pb.setPhysicsEngineParameter(fixedTimeStep=self.time_step,
+                                     numSolverIterations=self.solver_iterations,
                                      numSubSteps=0, deterministicOverlappingPairs=1,
                                      physicsClientId=c)
         if self.terrain is None:

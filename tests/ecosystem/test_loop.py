@@ -43,7 +43,7 @@ def test_death_by_age_returns_the_body_modules_and_is_logged():
     s = tiny(max_age=1.0, initial_population=2, mating={"min_energy": 1000.0})
     eco = Ecosystem(s, 0)
     try:
-        for _ in range(s.ticks(1.0) + 1):
+        for _ in range(s.to_ticks(1.0) + 1):
             eco.tick()
         ev = eco.drain_events()
         deaths = [e for e in ev if e["event"] == "death"]
@@ -54,14 +54,14 @@ def test_death_by_age_returns_the_body_modules_and_is_logged():
         assert all(eco.lineage.entries[e["id"]].death_tick is not None for e in deaths)
         # the world goes on without robots: extinction is an outcome, not a crash
         eco.tick()
-        assert eco.tick_count == s.ticks(1.0) + 2
+        assert eco.tick_count == s.to_ticks(1.0) + 2
     finally:
         eco.close()
 
 
 def test_energy_death_when_living_costs_exceed_the_battery():
     s = tiny(energy={"initial": 1.0, "living_cost": 5.0}, mating={"min_energy": 1000.0},
-             sources={"count": 0})
+             sources={"count": 1, "feed_rate": 1e-6, "regrow": 0.0})
     with Ecosystem(s, 0) as eco:
         for _ in range(20):
             eco.tick()

@@ -80,5 +80,5 @@ def test_learned_genome_keeps_the_full_body_when_a_module_fell_off():
 
 
 def test_bad_inheritance_is_refused():
-    with pytest.raises(ValueError, match="inheritance must be one of"):
+    with pytest.raises(ValueError, match="inheritance\n  Input should be 'lamarckian' or 'darwinian'"):
         MatingSettings(inheritance="epigenetic")

@@ -39,7 +39,10 @@ def test_school_runs_the_configured_stages_in_order():
 
 
 def test_bad_school_settings_are_refused():
-    with pytest.raises(ValueError, match="school.stages"):
+    with pytest.raises(ValueError, match=r"stages.1\n  Input should be 'move', 'source' or "
+                                         "'mate'"):
         SchoolSettings(stages=("move", "dance"))
-    with pytest.raises(ValueError, match="school.offspring"):
+    with pytest.raises(ValueError, match="school.stages must be distinct"):
+        SchoolSettings(stages=("move", "move"))
+    with pytest.raises(ValueError, match=r"offspring\n  Input should be greater than or equal"):
         SchoolSettings(offspring=0)
