@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass
 
 __all__ = ["LineageEntry", "Lineage", "CAUSES"]
 
-CAUSES = ("energy", "age")
+CAUSES = ("energy", "age", "culled")
 
 
 @dataclass

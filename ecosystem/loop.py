@@ -49,7 +49,7 @@ from ecosystem.lineage import Lineage, LineageEntry
 from ecosystem.mating import child_genome, heritable, mating_pairs
 from ecosystem.organ_bank import OrganBank, conservation_error, module_counts
 from ecosystem.repair import detach, draw_fault, motion_mismatch, relearn
-from ecosystem.school import school
+from ecosystem.school import school, school_job
 from ecosystem.settings import Settings
 from ecosystem.viability import viability_test
 from ecosystem.world import Arena, feed
@@ -57,6 +57,7 @@ from modules.brain import BrainBatch
 from modules.genome import Genome, layout
 from modules.operators import random_genome
 from modules.phenotype import World, build, head_poses, remove
+from modules.terrain import RoughTerrain, height_at
 
 __all__ = ["Ecosystem", "descriptor", "diversity"]
 
@@ -97,31 +98,58 @@ class Ecosystem:
         self.alpha = float(1.0 - np.exp(-self.dt / EMA_TAU))
         self.window = settings.to_ticks(settings.faults.window)
         self.max_age = settings.to_ticks(settings.max_age)
-        self.world = World(friction=settings.arena.friction)
+        self.gestation = settings.to_ticks(settings.gestation) if settings.gestation > 0 else 0
         self.provision = dict(settings.bank)
         self.events: list[dict] = []
         self.living: list[Individual] = []
+        self.pending: list[dict] = []          # conceived, in gestation (school running)
+        self._futures: dict[int, object] = {}  # pending id -> future of its school
+        self._pool = None
         self.brains: BrainBatch | None = None
         self._batch_ids: list[int] = []
         self._batch_dofs: list[int] = []
+        self.world: World | None = None
         if state is None:
             self.rng = np.random.default_rng(seed)
             self.arena = Arena(settings.arena, settings.sources, self.rng)
+            self._make_world()
             self.bank = OrganBank(self.provision)
             self.lineage = Lineage()
             self.tick_count = 0
             self.next_id = 0
+            self.next_pending = 0
             self.counts = {k: 0 for k in ("births", "founders", "deaths", "miscarriages", "matings",
                                           "faults", "repairs", "repairs_done", "no_modules",
-                                          "max_population", "school_stages", "recovery_n")}
-            self.counts.update(school_gain_sum=0.0, recovery_sum=0.0)
+                                          "max_population", "school_stages", "recovery_n",
+                                          "culled")}
+            self.counts.update(school_gain_sum=0.0, recovery_sum=0.0, window_intake=0.0,
+                               window_robot_s=0.0)
             self.extinct = False
             self.arena.build(self.world)
-            for _ in range(settings.initial_population):
-                self._spawn_initial()
+            founders = [g for g in (self._draw_founder() for _ in
+                                    range(settings.initial_population)) if g is not None]
+            for g, speed in founders:
+                self._conceive(g, (), settings.energy.initial, None, speed, at_once=True)
+            for ind in self.living:   # mixed ages, so the first cohort does not die at once
+                ind.birth_tick -= int(self.rng.integers(0, self.max_age // 2 + 1))
+                self.lineage.entries[ind.id].birth_tick = ind.birth_tick
             self._rebuild_batch()
         else:
             self._restore(state)
+
+    def _make_world(self) -> None:
+        """The pybullet world with the settings' physics, on the arena's ground (a flat plane,
+        or the heightfield of ``arena.rough_rms``)."""
+        if self.world is not None:
+            self.world.close()
+        self.terrain = None
+        if self.s.arena.rough_rms > 0:
+            self.terrain = RoughTerrain(size_m=self.s.arena.size + 0.6, cell_m=0.05,
+                                        rms_m=self.s.arena.rough_rms, correlation_m=0.1,
+                                        seed=int(self.arena.terrain_seed), pad_radius_m=0.0)
+        self.world = World(friction=self.s.arena.friction, terrain=self.terrain,
+                           time_step=self.s.physics.time_step,
+                           solver_iterations=self.s.physics.solver_iterations)
 
     # -- population ---------------------------------------------------------------------
     @property
@@ -141,30 +169,91 @@ class Ecosystem:
         ind.prev_xy = np.array([x, y])
 
     def _lift(self, ind: Individual) -> None:
+        """Raise a body just built above rubble or the heightfield under it."""
+        dz = 0.0
         if self.s.arena.rubble:
+            dz = self.s.arena.rubble_height
+        if self.terrain is not None:
+            pos, _ = pb.getBasePositionAndOrientation(ind.robot.body,
+                                                      physicsClientId=self.world.client)
+            r = 0.25      # the highest ground under a body of a few modules
+            xs = pos[0] + np.array([0.0, r, -r, 0.0, 0.0])
+            ys = pos[1] + np.array([0.0, 0.0, 0.0, r, -r])
+            dz = float(np.max(height_at(self.terrain, xs, ys, self.world._heights))) + 0.01
+        if dz:
             pos, orn = pb.getBasePositionAndOrientation(ind.robot.body,
                                                         physicsClientId=self.world.client)
-            pb.resetBasePositionAndOrientation(
-                ind.robot.body, [pos[0], pos[1], pos[2] + self.s.arena.rubble_height], orn,
-                physicsClientId=self.world.client)
+            pb.resetBasePositionAndOrientation(ind.robot.body, [pos[0], pos[1], pos[2] + dz],
+                                               orn, physicsClientId=self.world.client)
 
-    def _new_individual(self, genotype: Genome, parents: tuple[int, ...], energy: float,
-                        near: np.ndarray | None) -> Individual:
-        """School ``genotype`` (its modules already taken from the bank), build and release."""
-        body, reports = school(genotype, self.s.school, self.rng, substeps=self.s.substeps)
+    def _school_args(self, genotype: Genome, seed: int) -> tuple:
+        s = self.s
+        return (genotype.to_json(None), s.school.model_dump(mode="json"), seed, s.substeps,
+                s.physics.model_dump(mode="json"))
+
+    def _conceive(self, genotype: Genome, parents: tuple[int, ...], energy: float,
+                  near: np.ndarray | None, newborn_speed: float, *, at_once: bool = False) -> None:
+        """A viable child (its modules already taken from the bank): school it (with its own
+        seed, drawn now) and release it now (``at_once`` or no gestation) or ``gestation``
+        ticks from now; see the module docstring."""
+        seed = int(self.rng.integers(2 ** 63))
+        p = {"pid": self.next_pending, "genotype": genotype.to_json(None), "parents": list(parents),
+             "energy": float(energy), "near": None if near is None else [float(v) for v in near],
+             "newborn_speed": float(newborn_speed), "seed": seed,
+             "conceived": self.tick_count, "release": self.tick_count + (0 if at_once else
+                                                                         self.gestation)}
+        self.next_pending += 1
+        if p["release"] <= self.tick_count:
+            body, reports = school_job(self._school_args(genotype, seed))
+            self._release(p, body, reports)
+            return
+        self.pending.append(p)
+        self._submit(p)
+
+    def _submit(self, p: dict) -> None:
+        """Start ``p``'s school on the workers (in this process when there are none: then it
+        runs at release)."""
+        if self.s.school_workers <= 0:
+            return
+        if self._pool is None:
+            from evolution.evaluators import make_evaluator
+            self._pool = make_evaluator("local", max(2, self.s.school_workers))
+        self._futures[p["pid"]] = self._pool.submit(
+            school_job, self._school_args(Genome.from_json(p["genotype"]), p["seed"]))
+
+    def _releases(self) -> bool:
+        """Release every pending child whose gestation is over (in conception order)."""
+        due = [p for p in self.pending if p["release"] <= self.tick_count]
+        for p in due:
+            fut = self._futures.pop(p["pid"], None)
+            if fut is not None:
+                body, reports = fut.result()
+            else:
+                body, reports = school_job(self._school_args(Genome.from_json(p["genotype"]),
+                                                             p["seed"]))
+            self.pending.remove(p)
+            self._release(p, body, reports)
+        return bool(due)
+
+    def _release(self, p: dict, body: Genome, reports: list) -> Individual:
+        """Build the schooled child ``p`` in the world and log its birth."""
+        genotype = Genome.from_json(p["genotype"])
+        parents = tuple(p["parents"])
         ind = Individual(id=self.next_id, genotype=genotype, body=body, parents=parents,
-                         birth_tick=self.tick_count, energy=float(energy))
+                         birth_tick=self.tick_count, energy=float(p["energy"]))
         self.next_id += 1
         ind.calibrate_at = self.tick_count + self.window
         ind.next_check = ind.calibrate_at + self.window
-        self._place(ind, near)
+        self._place(ind, None if p["near"] is None else np.asarray(p["near"]))
         self.living.append(ind)
         self.lineage.born(LineageEntry(ind.id, list(parents), self.tick_count,
                                        genotype.num_modules, genotype.hash()))
         self.counts["births" if parents else "founders"] += 1   # births: children of matings
-        self.events.append({"event": "birth", "tick": self.tick_count, "id": ind.id,
+        self.events.append({"event": "birth", "tick": self.tick_count,
+                            "sim_s": self.tick_count * self.dt, "id": ind.id,
                             "parents": list(parents), "num_modules": genotype.num_modules,
-                            "energy": ind.energy, "genome": genotype.to_json(None)})
+                            "energy": ind.energy, "newborn_speed": p["newborn_speed"],
+                            "conceived": p["conceived"], "genome": genotype.to_json(None)})
         self.counts["school_stages"] += len(reports)
         self.counts["school_gain_sum"] += float(sum(r.after - r.before for r in reports))
         self.events.append({"event": "school", "tick": self.tick_count, "id": ind.id,
@@ -172,7 +261,9 @@ class Ecosystem:
                             "rollouts": sum(r.rollouts for r in reports)})
         return ind
 
-    def _spawn_initial(self) -> None:
+    def _draw_founder(self) -> tuple[Genome, float] | None:
+        """A random viable genome whose modules the bank has (taken from it), with its
+        viability-test speed; None after :data:`INITIAL_TRIES` tries."""
         s = self.s
         for _ in range(INITIAL_TRIES):
             g = random_genome(self.rng, max_modules=s.max_modules, max_depth=s.max_depth,
@@ -180,15 +271,13 @@ class Ecosystem:
             need = module_counts(g)
             if not self.bank.can_supply(need):
                 continue
-            v = viability_test(g, s.viability, substeps=s.substeps, max_modules=s.max_modules)
+            v = viability_test(g, s.viability, substeps=s.substeps, max_modules=s.max_modules,
+                               physics=s.physics)
             if not v.viable:
                 continue
             self.bank.take(need)
-            ind = self._new_individual(g, (), s.energy.initial, None)
-            # mixed ages, so that the first generation does not die of age all at once
-            ind.birth_tick -= int(self.rng.integers(0, self.max_age // 2 + 1))
-            self.lineage.entries[ind.id].birth_tick = ind.birth_tick
-            return
+            return g, v.speed
+        return None
 
     def _rebuild_batch(self) -> None:
         """Rebuild the brain batch and padded arrays after the population changed."""
@@ -257,6 +346,10 @@ class Ecosystem:
             gain, self.arena.stock = feed(self.arena.stock, self.arena.sources, xy, room,
                                           s.sources, self.dt)
             energy = energy + gain
+            if s.selection.mode == "random":
+                energy = np.maximum(energy, 0.0)     # the control: hunger does not kill
+            self.counts["window_intake"] += float(gain.sum())
+            self.counts["window_robot_s"] += len(self.living) * self.dt
             for row, ind in enumerate(self.living):
                 ind.prev_xy = xy[row].copy()
                 ind.velocity = ind.velocity + self.alpha * (vel[row] - ind.velocity)
@@ -264,10 +357,12 @@ class Ecosystem:
                 ind.energy = float(energy[row])
                 ind.gathered += float(gain[row])
             changed |= self._faults_and_repair()
-            changed |= self._mating()
+            changed |= (self._mating() if s.selection.mode == "natural"
+                        else self._random_mating())
         else:
             _, self.arena.stock = feed(self.arena.stock, self.arena.sources, np.zeros((0, 2)),
                                        np.zeros(0), s.sources, self.dt)
+        changed |= self._releases()
         changed |= self._deaths()
         if changed:
             self._rebuild_batch()
@@ -379,58 +474,105 @@ class Ecosystem:
             self.counts["matings"] += 1
             ev = {"event": "mating", "tick": t, "ids": [a.id, b.id]}
             self.events.append(ev)
-            if s.max_individuals is not None and self.next_id >= s.max_individuals:
+            if (s.max_individuals is not None
+                    and self.next_id + len(self.pending) >= s.max_individuals):
                 ev["outcome"] = "capacity"
                 continue
-            g = child_genome(heritable(a, s.mating), heritable(b, s.mating), self.rng,
-                             mutation=s.mating.mutation)
-            need = module_counts(g)
-            if not self.bank.can_supply(need):
-                ev["outcome"] = "no_modules"
-                self.counts["no_modules"] += 1
-                continue
-            v = viability_test(g, s.viability, substeps=s.substeps, max_modules=s.max_modules)
-            if not v.viable:
-                ev["outcome"] = "miscarriage"
-                self.counts["miscarriages"] += 1
-                self.events.append({"event": "miscarriage", "tick": t, "parents": [a.id, b.id],
-                                    "reason": v.reason, "speed": v.speed,
-                                    "num_modules": g.num_modules})
-                continue
-            self.bank.take(need)
-            share = s.mating.energy_share
-            e = share * a.energy + share * b.energy
-            a.energy *= 1 - share
-            b.energy *= 1 - share
-            a.children += 1
-            b.children += 1
-            child = self._new_individual(g, (a.id, b.id), min(e, s.energy.maximum),
-                                         (a.prev_xy + b.prev_xy) / 2)
-            ev["outcome"] = "birth"
-            ev["child"] = child.id
+            if self._breed(a, b, ev):
+                changed = True
+        return changed
+
+    def _breed(self, a: Individual, b: Individual, ev: dict) -> bool:
+        """The child of ``a`` and ``b``: genome, modules from the bank, viability test, energy
+        from the parents, conception (``ev``, the mating event, gets the outcome). Returns
+        whether the population changed (a child born now, or robots recycled to make room)."""
+        s, t = self.s, self.tick_count
+        g = child_genome(heritable(a, s.mating), heritable(b, s.mating), self.rng,
+                         mutation=s.mating.mutation)
+        need = module_counts(g)
+        changed = False
+        if s.selection.mode == "random":
+            changed = self._make_room(need, (a.id, b.id))
+        if not self.bank.can_supply(need):
+            ev["outcome"] = "no_modules"
+            self.counts["no_modules"] += 1
+            return changed
+        v = viability_test(g, s.viability, substeps=s.substeps, max_modules=s.max_modules,
+                           physics=s.physics)
+        if not v.viable:
+            ev["outcome"] = "miscarriage"
+            self.counts["miscarriages"] += 1
+            self.events.append({"event": "miscarriage", "tick": t, "parents": [a.id, b.id],
+                                "reason": v.reason, "speed": v.speed,
+                                "num_modules": g.num_modules})
+            return changed
+        self.bank.take(need)
+        share = s.mating.energy_share
+        e = share * a.energy + share * b.energy
+        a.energy *= 1 - share
+        b.energy *= 1 - share
+        a.children += 1
+        b.children += 1
+        n0 = len(self.living)
+        self._conceive(g, (a.id, b.id), min(e, s.energy.maximum),
+                       (a.prev_xy + b.prev_xy) / 2, v.speed)
+        ev["outcome"] = "birth" if len(self.living) > n0 else "conceived"
+        if len(self.living) > n0:
+            ev["child"] = self.living[-1].id
+        return changed or len(self.living) > n0
+
+    def _random_mating(self) -> bool:
+        """The control's reproduction (``selection.mode = "random"``): with probability
+        ``birth_rate * dt`` this tick, two living robots drawn uniformly mate, whatever their
+        energy, position or speed."""
+        s, t = self.s, self.tick_count
+        if len(self.living) < 2 or self.rng.random() >= s.selection.birth_rate * self.dt:
+            return False
+        if s.max_individuals is not None and self.next_id + len(self.pending) >= s.max_individuals:
+            return False
+        i, j = self.rng.choice(len(self.living), size=2, replace=False)
+        a, b = self.living[int(i)], self.living[int(j)]
+        a.last_mating = b.last_mating = t
+        self.counts["matings"] += 1
+        ev = {"event": "mating", "tick": t, "ids": [a.id, b.id], "random": True}
+        self.events.append(ev)
+        return self._breed(a, b, ev)
+
+    def _make_room(self, need: dict[str, int], keep: tuple[int, ...]) -> bool:
+        """The control's recycling: while the bank cannot supply ``need``, a uniformly drawn
+        living robot other than ``keep`` dies (cause ``culled``) and its modules return."""
+        changed = False
+        while not self.bank.can_supply(need):
+            others = [k for k, ind in enumerate(self.living) if ind.id not in keep]
+            if not others:
+                break
+            self._die(self.living[others[int(self.rng.integers(len(others)))]], "culled")
+            self.counts["culled"] += 1
             changed = True
         return changed
 
     def _deaths(self) -> bool:
         t = self.tick_count
-        keep, changed = [], False
-        for ind in self.living:
-            cause = ("energy" if ind.energy <= 0 else
-                     "age" if ind.age(t) >= self.max_age else None)
-            if cause is None:
-                keep.append(ind)
-                continue
-            remove(ind.robot)
-            ind.robot = None
-            self.bank.give(ind.modules)
-            self.counts["deaths"] += 1
-            self.lineage.died(ind.id, t, cause, ind.gathered)
-            self.events.append({"event": "death", "tick": t, "id": ind.id, "cause": cause,
-                                "age": ind.age(t) * self.dt, "children": ind.children,
-                                "gathered": ind.gathered, "num_modules": ind.body.num_modules})
-            changed = True
-        self.living = keep
-        return changed
+        hunger = self.s.selection.mode == "natural"
+        dead = [(ind, "energy" if hunger and ind.energy <= 0 else "age")
+                for ind in self.living
+                if (hunger and ind.energy <= 0) or ind.age(t) >= self.max_age]
+        for ind, cause in dead:
+            self._die(ind, cause)
+        return bool(dead)
+
+    def _die(self, ind: Individual, cause: str) -> None:
+        """Remove ``ind`` from the world; its modules go back to the bank."""
+        t = self.tick_count
+        remove(ind.robot)
+        ind.robot = None
+        self.bank.give(ind.modules)
+        self.counts["deaths"] += 1
+        self.lineage.died(ind.id, t, cause, ind.gathered)
+        self.events.append({"event": "death", "tick": t, "id": ind.id, "cause": cause,
+                            "age": ind.age(t) * self.dt, "children": ind.children,
+                            "gathered": ind.gathered, "num_modules": ind.body.num_modules})
+        self.living = [i for i in self.living if i is not ind]
 
     # -- figures ----------------------------------------------------------------------------
     def world_modules(self) -> int:
@@ -438,13 +580,24 @@ class Ecosystem:
 
     def conservation_error(self) -> dict[str, int]:
         """By type, bank + living - provision (zeros when modules are conserved)."""
-        return conservation_error(self.bank, [i.modules for i in self.living], self.provision)
+        return conservation_error(self.bank, [i.modules for i in self.living]
+                                  + [module_counts(Genome.from_json(p["genotype"]))
+                                     for p in self.pending], self.provision)
 
     def stats(self) -> dict:
-        """The periodic figures (see the experiment kind's records)."""
+        """The periodic figures (see the experiment kind's records). ``intake_rate`` is the
+        energy eaten per living robot per second since the previous call (J/s), so calling
+        this starts a new window."""
         e = [i.energy for i in self.living]
         v = [i.speed for i in self.living]
-        return {"tick": self.tick_count, "population": self.population,
+        c = self.counts
+        intake = c["window_intake"] / c["window_robot_s"] if c.get("window_robot_s") else 0.0
+        c["window_intake"], c["window_robot_s"] = 0.0, 0.0
+        return {"tick": self.tick_count, "sim_s": self.tick_count * self.dt,
+                "population": self.population, "pending": len(self.pending),
+                "intake_rate": float(intake),
+                "mean_modules": float(np.mean([i.body.num_modules for i in self.living]))
+                if self.living else 0.0,
                 "births": self.counts["births"], "deaths": self.counts["deaths"],
                 "miscarriages": self.counts["miscarriages"], "matings": self.counts["matings"],
                 "faults": self.counts["faults"], "repairs": self.counts["repairs_done"],
@@ -455,6 +608,30 @@ class Ecosystem:
                 "mean_speed": float(np.mean(v)) if v else 0.0,
                 "diversity": diversity([i.body for i in self.living]),
                 "source_stock": float(self.arena.stock.sum())}
+
+    def positions(self) -> dict:
+        """Every living robot's ``[id, x, y, yaw]`` (m, rad) and the sources' stock (J)."""
+        rows = []
+        if self.living:
+            pos, rot = head_poses([i.robot for i in self.living])
+            yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+            rows = [[i.id, round(float(p[0]), 3), round(float(p[1]), 3), round(float(y), 3)]
+                    for i, p, y in zip(self.living, pos, yaw)]
+        return {"tick": self.tick_count, "sim_s": self.tick_count * self.dt, "robots": rows,
+                "stock": [round(float(x), 2) for x in self.arena.stock]}
+
+    def arena_record(self) -> dict:
+        """The arena as plain values (m): size, sources, feeding radius, obstacles and the
+        share of the floor within feeding range."""
+        from ecosystem.settings import feeding_fraction
+        a = self.s.arena
+        return {"size": a.size, "sources": self.arena.sources.round(3).tolist(),
+                "source_radius": self.s.sources.radius,
+                "obstacles": self.arena.obstacles.round(3).tolist(),
+                "obstacle_size": a.obstacle_size, "rough_rms": a.rough_rms,
+                "feeding_fraction": feeding_fraction(a.size, len(self.arena.sources),
+                                                     self.s.sources.radius,
+                                                     self.arena.sources)}
 
     def drain_events(self) -> list[dict]:
         out, self.events = self.events, []
@@ -484,6 +661,8 @@ class Ecosystem:
                 "individuals": [i.to_state() for i in self.living],
                 "arena_obstacles": lay["obstacles"], "arena_rubble": lay["rubble"],
                 "arena_sources": lay["sources"], "arena_stock": lay["stock"],
+                "arena_terrain_seed": lay["terrain_seed"],
+                "pending": [dict(p) for p in self.pending], "next_pending": self.next_pending,
                 "phys_base": base, "phys_q": np.asarray(jq, dtype=float),
                 "phys_qd": np.asarray(jqd, dtype=float)}
 
@@ -492,12 +671,22 @@ class Ecosystem:
         self.rng.bit_generator.state = st["rng"]
         self.arena = Arena(self.s.arena, self.s.sources, layout={
             "obstacles": st["arena_obstacles"], "rubble": st["arena_rubble"],
-            "sources": st["arena_sources"], "stock": st["arena_stock"]})
+            "sources": st["arena_sources"], "stock": st["arena_stock"],
+            "terrain_seed": st.get("arena_terrain_seed", 0)})
+        if self.world is None:
+            self._make_world()
+        self.pending = [dict(p) for p in st.get("pending", [])]
+        self.next_pending = int(st.get("next_pending", 0))
+        for p in self.pending:             # futures of this very world survive a rebuild
+            if p["pid"] not in self._futures:
+                self._submit(p)
         self.bank = OrganBank({k: int(v) for k, v in st["bank"].items()})
         self.lineage = Lineage.from_state(st["lineage"])
         self.tick_count = int(st["tick"])
         self.next_id = int(st["next_id"])
         self.counts = dict(st["counts"])
+        for k in ("culled", "window_intake", "window_robot_s"):
+            self.counts.setdefault(k, 0)
         self.extinct = bool(st["extinct"])
         for ind in self.living:
             if ind.robot is not None:
@@ -537,6 +726,9 @@ class Ecosystem:
                 remove(ind.robot)
                 ind.robot = None
         self.world.close()
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
 
     def __enter__(self) -> "Ecosystem":
         return self

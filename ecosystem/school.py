@@ -35,7 +35,7 @@ from evolution.ea import gaussian_mutation, reflect_to_bounds
 from modules.genome import Genome
 from modules.operators import param_bounds, param_vector, with_params
 
-__all__ = ["StageReport", "stage_fitness", "learn_stage", "school"]
+__all__ = ["StageReport", "stage_fitness", "learn_stage", "school", "school_job"]
 
 _TARGET = {"move": None, "source": "source", "mate": "mate"}
 
@@ -114,3 +114,15 @@ def school(genome: Genome, cfg: SchoolSettings, rng: np.random.Generator, *,
         g, rep = learn_stage(g, stage, cfg, rng, substeps=substeps, physics=physics)
         reports.append(rep)
     return g, reports
+
+
+def school_job(args: tuple) -> tuple[Genome, list[StageReport]]:
+    """:func:`school` from plain values, for a worker process: ``(genome JSON, school settings
+    dict, seed, substeps, physics settings dict)``; the rng is ``default_rng(seed)``, so the
+    result does not depend on where it runs."""
+    from ecosystem.settings import PhysicsSettings
+
+    genome_json, school_cfg, seed, substeps, physics = args
+    return school(Genome.from_json(genome_json), SchoolSettings.model_validate(school_cfg),
+                  np.random.default_rng(seed), substeps=substeps,
+                  physics=PhysicsSettings.model_validate(physics))

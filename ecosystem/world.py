@@ -1,5 +1,7 @@
-"""The arena of the ecosystem: a pybullet DIRECT world with walls, obstacles, optional rubble
-(rough terrain) and energy sources that deplete as robots feed and regrow.
+"""The arena of the ecosystem: a pybullet DIRECT world with walls, obstacles, optional rough
+ground (rubble tiles, or a ``GEOM_HEIGHTFIELD`` of :mod:`modules.terrain` drawn from the run's
+seed when ``arena.rough_rms > 0``: the same ground as the walker measurement of the team
+mission) and energy sources that deplete as robots feed and regrow.
 
 The layout (obstacle, rubble and source positions) is drawn once from the run's generator and
 kept as arrays, so the arena can be rebuilt identically (after a checkpoint) with
@@ -39,6 +41,7 @@ class Arena:
             self.rubble = np.asarray(layout["rubble"], dtype=float).reshape(-1, 3)
             self.sources = np.asarray(layout["sources"], dtype=float).reshape(-1, 2)
             self.stock = np.asarray(layout["stock"], dtype=float).copy()
+            self.terrain_seed = int(layout.get("terrain_seed", 0))
         else:
             if rng is None:
                 raise ValueError("Arena needs an rng or a saved layout")
@@ -75,11 +78,14 @@ class Arena:
         self.obstacles = np.asarray(obs, dtype=float).reshape(-1, 3)
         self.rubble = np.asarray(rub, dtype=float).reshape(-1, 3)
         self.stock = np.full(len(self.sources), float(self.src.capacity))
+        # the heightfield's seed (drawn only for rough ground, so flat runs keep their stream)
+        self.terrain_seed = int(rng.integers(2 ** 31)) if self.cfg.rough_rms > 0 else 0
 
     def layout(self) -> dict:
         """The arena's arrays (for a checkpoint)."""
         return {"obstacles": self.obstacles.copy(), "rubble": self.rubble.copy(),
-                "sources": self.sources.copy(), "stock": self.stock.copy()}
+                "sources": self.sources.copy(), "stock": self.stock.copy(),
+                "terrain_seed": self.terrain_seed}
 
     def build(self, world: World) -> None:
         """Create the static bodies in ``world`` (walls, obstacles, rubble, posts)."""

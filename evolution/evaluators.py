@@ -1,7 +1,8 @@
 """Population evaluators: map a fitness function over items, serially, on a process pool, or on Ray.
 
 Every evaluator has ``map(fn, items) -> list`` returning ``[fn(x) for x in items]`` in the
-order of ``items``. ``fn`` must be a module-level (importable) function and the items plain
+order of ``items``, and ``submit(fn, item) -> Future`` for work that runs while the caller goes
+on (the ecosystem's school during gestation). ``fn`` must be a module-level (importable) function and the items plain
 values, because the process pool and Ray ship them to other processes; results therefore do
 not depend on the evaluator (each call gets its own inputs, nothing is shared), which the
 tests check.
@@ -21,7 +22,7 @@ import multiprocessing as mp
 from abc import ABC, abstractmethod
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any, Callable, Iterable, Sequence
 
 __all__ = ["Evaluator", "SerialEvaluator", "ProcessPoolEvaluator", "RayEvaluator",
@@ -36,6 +37,16 @@ class Evaluator(ABC):
     @abstractmethod
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
         """``[fn(x) for x in items]``, in the order of ``items``."""
+
+    def submit(self, fn: Callable[[Any], Any], item: Any) -> Future:
+        """Start ``fn(item)`` and return a :class:`concurrent.futures.Future` of its result
+        (this base runs it now, in this process; pools run it on a worker)."""
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(item))
+        except BaseException as e:  # noqa: BLE001 - handed to the caller through the future
+            fut.set_exception(e)
+        return fut
 
     def close(self) -> None:
         """Release worker processes (no-op for the serial evaluator)."""
@@ -82,6 +93,9 @@ class ProcessPoolEvaluator(Evaluator):
             return []
         chunk = max(1, len(items) // (4 * self.workers))
         return list(self._executor().map(fn, items, chunksize=chunk))
+
+    def submit(self, fn: Callable[[Any], Any], item: Any) -> Future:
+        return self._executor().submit(fn, item)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -150,6 +164,9 @@ class RayEvaluator(Evaluator):
         remote = self._remote(fn)
         fn_ref = self._ray.put(fn)
         return self._ray.get([remote.remote(fn_ref, x) for x in items])
+
+    def submit(self, fn: Callable[[Any], Any], item: Any) -> Future:
+        return self._remote(fn).remote(self._ray.put(fn), item).future()
 
     def close(self) -> None:
         if self._started and self._ray.is_initialized():

@@ -51,12 +51,12 @@ starvation when it is not. Figures of the bundled configs:
 """
 
 from experiments.kinds.ecosystem.plots import plot
-from experiments.kinds.ecosystem.run import run
+from experiments.kinds.ecosystem.run import aggregate, run, speed_gain
 from experiments.kinds.ecosystem.schema import EcosystemConfig, to_settings
 from experiments.registry import Kind, register
 
-__all__ = ["EcosystemConfig", "to_settings", "run", "plot", "KIND"]
+__all__ = ["EcosystemConfig", "to_settings", "run", "aggregate", "speed_gain", "plot", "KIND"]
 
 KIND = register(Kind(name="ecosystem", schema=EcosystemConfig, run=run, plot=plot,
                      description="online ecosystem of modular robots: birth, school, mating, "
-                     "death, organ bank, self-repair", resumable=True))
+                     "death, organ bank, self-repair", resumable=True, aggregate=aggregate))
