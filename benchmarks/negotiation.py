@@ -13,7 +13,10 @@ of the good in their ``t``-th round, NegMAS's ``offering_curve="linear"``) split
   round's offer and claims kept for the history) with conceder agents. The per-round history
   records are built when ``result.history`` is first read, which this row does not do.
 - ``negotiate_history`` — the same call, then ``result.history`` read: the timing includes
-  building every round's record (each robot's dim and utility of the round's offer).
+  building every round's record (each robot's dim and utility of the round's offer). The 1-D
+  good declares :attr:`negotiation.Task.rowwise_stats` (its part stats are elementwise), so the
+  records value all rounds' offers in one ``part_stats`` call per robot; the library's
+  geometric tasks (sums over elements by matmul) are valued round by round.
 - ``bargain1d`` — the lead's dedicated 1-D loop :func:`negotiation.bargain1d.play` (no messages,
   no validation): an upper bound for a Python alternating-offers loop.
 - ``negmas`` — NegMAS ``SAOMechanism`` with two ``TimeBasedConcedingNegotiator`` (linear
@@ -75,6 +78,7 @@ class DivisibleGood1D(Task):
     type = "good1d"
     divisible = True
     dim_unit = "share"
+    rowwise_stats = True            # part_stats is elementwise over offers (see Task.rowwise_stats)
 
     def __init__(self, n_elements: int = 100) -> None:
         super().__init__()

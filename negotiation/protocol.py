@@ -360,8 +360,9 @@ class NegotiationResult:
     ``history`` from :func:`negotiate` without ``on_round`` is built when first read: the
     negotiation keeps each round's offer and claims, and the records (each robot's dim and
     utility of the round's offer, from :func:`allocation_report`) are computed on first access,
-    the same values as when they are built round by round. A result nobody reads the history of
-    does not pay for it.
+    the same values as when they are built round by round (all rounds' part stats in one call
+    where the task declares ``rowwise_stats``). A result nobody reads the history of does not
+    pay for it.
     """
 
     agreed: bool
@@ -436,6 +437,8 @@ def negotiate(task: Task, robots: Sequence[Robot], *, rng: np.random.Generator |
     seats: list[Any] = [a if a is not None else Negotiator(r, task, i, R, child[i], config)
                         for i, (r, a) in enumerate(zip(robots, given))]
     builtin = [isinstance(a, Negotiator) for a in seats]
+    any_builtin = any(builtin)          # without built-in seats no round has claims (None)
+    timed = timeout_s is not None       # without a timeout check_timeout() only reads done
     # the replies are the same message every time: built once per seat
     accept_msg = [Message(MsgType.ACCEPT, n) for n in names]
     reject_msg = [Message(MsgType.REJECT, n) for n in names]
@@ -483,7 +486,7 @@ def negotiate(task: Task, robots: Sequence[Robot], *, rng: np.random.Generator |
         except Exception as exc:
             fail(s, exc)
             break
-        if session.check_timeout():
+        if timed and session.check_timeout():
             break
         if isinstance(x, Message) and x.type is MsgType.ABORT:
             post(Message(MsgType.ABORT, names[s], reason=x.reason))
@@ -506,7 +509,7 @@ def negotiate(task: Task, robots: Sequence[Robot], *, rng: np.random.Generator |
             except Exception as exc:
                 fail(j, exc)
                 break
-            if session.check_timeout():
+            if timed and session.check_timeout():
                 break
             if yes is True or yes is False or isinstance(yes, np.bool_):
                 yes = bool(yes)
@@ -520,7 +523,8 @@ def negotiate(task: Task, robots: Sequence[Robot], *, rng: np.random.Generator |
             post(accept_msg[j] if yes else reject_msg[j])
             if session.done:
                 break
-        claims = [seats[i].claims.get(i) if builtin[i] else None for i in range(R)]
+        claims = ([seats[i].claims.get(i) if builtin[i] else None for i in range(R)]
+                  if any_builtin else None)
         if on_round is not None:
             rec = _round_record(task, robots, names, session.rounds, s, offer, claims, accepts,
                                 session.messages)
@@ -550,29 +554,47 @@ def negotiate(task: Task, robots: Sequence[Robot], *, rng: np.random.Generator |
 def _round_records(task: Task, robots: list[Robot], names: list[str], rounds: list[tuple]) -> list[dict]:
     """``history`` records of the kept rounds, the same values :func:`_round_record` gives one
     round at a time. Each round's part stats are computed on their own (a task's geometry may
-    sum in another order over several offers), then each robot's utilities of all rounds in one
+    sum in another order over several offers) unless the task declares ``rowwise_stats`` (then
+    all rounds' offers in one call); then each robot's utilities of all rounds in one
     :func:`agents.utility.evaluate_part` call, which is elementwise over candidates; parts whose
     stats do not stack (a field missing in some rounds) are valued round by round."""
     R = len(robots)
-    utilities: list[list[float]] = []
-    dims: list[list[float]] = []
+    deadline = task.deadline_s
+    rowwise = getattr(task, "rowwise_stats", False)
+    offers = [rec[2] for rec in rounds]
+    columns: list[list] = []                    # per robot: dims of all rounds, then utilities
     for i, r in enumerate(robots):
-        stats = [task.part_stats(np.atleast_2d(np.asarray(rec[2], dtype=float)), R, i, r.position)
-                 for rec in rounds]
-        dims.append([float(st.dim[0]) for st in stats])
-        both = _stack_stats(stats)
-        if both is not None:
-            utilities.append(evaluate_part(r, both, task.deadline_s).utility.tolist())
+        pos = r.position
+        if rowwise:
+            both = task.part_stats(np.array(offers, dtype=float), R, i, pos)
+            dims = _floats(np.asarray(both.dim))
         else:
-            utilities.append([float(evaluate_part(r, st, task.deadline_s).utility[0]) for st in stats])
+            stats = [task.part_stats(x[None], R, i, pos) for x in offers]
+            dims = [float(st.dim[0]) for st in stats]
+            both = _stack_stats(stats)
+        if both is not None:
+            utils = evaluate_part(r, both, deadline).utility.tolist()
+        else:
+            utils = [float(evaluate_part(r, st, deadline).utility[0]) for st in stats]
+        columns.append(dims)
+        columns.append(utils)
+    dims_by_round = list(zip(*columns[0::2]))
+    utils_by_round = list(zip(*columns[1::2]))
     out = []
-    for k, (round_, proposer, offer, claims, accepts, messages) in enumerate(rounds):
-        out.append({"round": round_, "proposer": names[proposer],
-                    "dims": {n: dims[i][k] for i, n in enumerate(names)},
-                    "utilities": {n: utilities[i][k] for i, n in enumerate(names)},
-                    "claims": _claim_dims(task, names, claims),
-                    "accepts": accepts, "messages": messages})
+    append = out.append
+    for (round_, proposer, _, claims, accepts, messages), d, u in zip(rounds, dims_by_round, utils_by_round):
+        append({"round": round_, "proposer": names[proposer], "dims": dict(zip(names, d)),
+                "utilities": dict(zip(names, u)), "claims": _claim_dims(task, names, claims),
+                "accepts": accepts, "messages": messages})
     return out
+
+
+def _floats(a: np.ndarray) -> list[float]:
+    """``[float(v) for v in a]`` of a 1-D array (``tolist`` where that gives the same floats)."""
+    return a.tolist() if a.dtype == np.float64 else [float(v) for v in a]
+
+
+_STAT_FIELDS = tuple(f.name for f in dataclasses.fields(PartStats))
 
 
 def _stack_stats(stats: list[PartStats]) -> PartStats | None:
@@ -580,23 +602,30 @@ def _stack_stats(stats: list[PartStats]) -> PartStats | None:
     fields differ in kind (an array in one, None in another; other skill names) or length."""
     kw: dict[str, Any] = {}
     try:
-        for f in dataclasses.fields(PartStats):
-            vals = [getattr(st, f.name) for st in stats]
+        for name in _STAT_FIELDS:
+            vals = [getattr(st, name) for st in stats]
             v0 = vals[0]
             if v0 is None:
-                if any(v is not None for v in vals):
-                    return None
-                kw[f.name] = None
+                for v in vals:
+                    if v is not None:
+                        return None
+                kw[name] = None
             elif isinstance(v0, dict):
+                if not v0:
+                    for v in vals:
+                        if v or not isinstance(v, dict):
+                            return None
+                    kw[name] = {}
+                    continue
                 keys = list(v0)
                 if any(not isinstance(v, dict) or list(v) != keys for v in vals):
                     return None
-                kw[f.name] = {key: _stack_column([v[key] for v in vals]) for key in keys}
-                if any(c is None for c in kw[f.name].values()):
+                kw[name] = {key: _stack_column([v[key] for v in vals]) for key in keys}
+                if any(c is None for c in kw[name].values()):
                     return None
             else:
-                kw[f.name] = _stack_column(vals)
-                if kw[f.name] is None:
+                kw[name] = _stack_column(vals)
+                if kw[name] is None:
                     return None
     except (TypeError, ValueError):
         return None
@@ -604,13 +633,24 @@ def _stack_stats(stats: list[PartStats]) -> PartStats | None:
 
 
 def _stack_column(vals: list) -> np.ndarray | None:
+    v0 = vals[0]
+    if type(v0) is np.ndarray:                  # the usual case: (1,) arrays of one dtype
+        dt = v0.dtype
+        for v in vals:
+            if type(v) is not np.ndarray or v.shape != (1,) or v.dtype != dt:
+                break
+        else:
+            return np.concatenate(vals)
     arrays = [np.asarray(v) for v in vals]
     if any(a.shape != (1,) for a in arrays) or len({a.dtype for a in arrays}) != 1:
         return None
     return np.concatenate(arrays)
 
 
-def _claim_dims(task: Task, names: list[str], claims: list[np.ndarray | None]) -> dict:
+def _claim_dims(task: Task, names: list[str], claims: list[np.ndarray | None] | None) -> dict:
+    """Each seat's claim's dim (None for a seat without one); ``claims`` None: no seat has one."""
+    if claims is None:
+        return dict.fromkeys(names)
     R = len(names)
     return {n: (float(task.dims(c, R)[0, i]) if c is not None else None)
             for i, (n, c) in enumerate(zip(names, claims))}

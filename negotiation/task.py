@@ -75,6 +75,11 @@ class Task(ABC):
     divisible: ClassVar[bool] = False
     #: unit of dim(.) for reports
     dim_unit: ClassVar[str] = ""
+    #: True where ``part_stats`` of a stack of offers gives every row bitwise the stats of that
+    #: offer alone (elementwise arithmetic only: no matmul, einsum or sums whose order may depend
+    #: on the stack). :func:`negotiation.negotiate`'s history then values all rounds' offers in
+    #: one call; otherwise (the default, and the library's geometric tasks) round by round.
+    rowwise_stats: ClassVar[bool] = False
 
     def __init__(self, *, deadline_s: float | None = None, horizon_s: float | None = None) -> None:
         self.deadline_s = _optional_positive("deadline_s", deadline_s)

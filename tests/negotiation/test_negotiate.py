@@ -7,9 +7,10 @@ import pytest
 import shapely
 
 from agents import Negotiator, NegotiatorConfig, Robot
+from agents.utility import PartStats, evaluate_part
 from evolution import EAConfig
 from negotiation import (AreaTask, CommRangeTask, ForagingTask, PerimeterTask, TargetPointsTask,
-                         centralized_plan, negotiate, plan_ratios)
+                         Task, centralized_plan, negotiate, plan_ratios)
 
 RECT = [[0, 0], [60, 0], [60, 40], [0, 40]]
 # the seed-literal path (no horizon: claims shrink by delta from the ideal dim, deadlines bind)
@@ -208,3 +209,112 @@ def test_history_keeps_each_rounds_offer_when_an_agent_reuses_its_array():
     res = negotiate(task, team(2), agents=[_ReusedBuffer(0), _ReusedBuffer(1)], max_rounds=6)
     r0 = [h["dims"]["r0"] for h in res.history]
     assert res.reason == "round_limit" and len(set(r0)) == 6
+
+
+class _Good1D(Task):
+    """A 1-D divisible good (offer = [seat 0's share]) whose part stats are elementwise."""
+
+    type = "good1d_test"
+    divisible = True
+    rowwise_stats = True
+
+    def n_params(self, R):
+        return 1
+
+    def bounds(self, R):
+        return np.array([[0.0, 1.0]])
+
+    def total(self):
+        return 1.0
+
+    def dims(self, X, R):
+        x = np.atleast_2d(X)[:, :1]
+        return np.concatenate([x, 1.0 - x], axis=1)
+
+    @property
+    def element_weights(self):
+        return np.full(10, 0.1)
+
+    def labels(self, X, R):
+        return ((np.arange(10) + 0.5)[None, :] / 10 >= np.atleast_2d(X)[:, :1]).astype(np.int64)
+
+    calls = 0
+
+    def part_stats(self, X, R, i, position):
+        self.calls += 1
+        d = self.dims(X, R)[:, i]
+        # travel and a sweep so that speed and sensor width matter
+        return PartStats(dim=d, reward=7.0 * d, travel_m=np.hypot(position[0], position[1]) * (d > 0),
+                         path_m=np.zeros(len(d)), sweep_m2=3.0 * d)
+
+    def describe_part(self, x, R, i):
+        return {"share": float(x[0]) if i == 0 else 1.0 - float(x[0])}
+
+
+class _Recorder:
+    """Concedes 3 % of the good a round from demanding it all; never accepts; keeps its offers."""
+
+    def __init__(self, seat, offers):
+        self.seat, self.offers, self.k = seat, offers, 0
+
+    def join(self):
+        return True
+
+    def observe(self, offer, sender):
+        pass
+
+    def propose(self):
+        self.k += 1
+        mine = 1.0 - 0.03 * self.k
+        x = np.array([mine if self.seat == 0 else 1.0 - mine])
+        self.offers.append(x.copy())
+        return x
+
+    def respond(self, offer, sender):
+        return False
+
+
+def _direct_history(task, robots, offers):
+    """Each round's dims and utilities the plain way: one offer, one robot at a time."""
+    R = len(robots)
+    out = []
+    for x in offers:
+        X = np.asarray(x, dtype=float)[None, :]
+        dims, utils = {}, {}
+        for i, r in enumerate(robots):
+            st = task.part_stats(X, R, i, r.position)
+            dims[r.name] = float(st.dim[0])
+            utils[r.name] = float(evaluate_part(r, st, task.deadline_s).utility[0])
+        out.append((dims, utils))
+    return out
+
+
+@pytest.mark.parametrize("rowwise", [True, False])
+def test_history_values_are_bitwise_those_of_a_direct_loop(rowwise):
+    task = _Good1D(deadline_s=40.0) if rowwise else type("_PerRound", (_Good1D,), {"rowwise_stats": False})(
+        deadline_s=40.0)
+    robots = [Robot("a", (3.0, 4.0), speed=0.7, sensor_width=0.3, cost_per_s=0.11),
+              Robot("b", (-1.0, 2.0), speed=1.3, sensor_width=0.9, cost_per_s=0.07)]
+    offers = []
+    res = negotiate(task, robots, agents=[_Recorder(0, offers), _Recorder(1, offers)], max_rounds=17)
+    assert res.reason == "round_limit" and len(offers) == 17 == len(res.history)
+    assert task.calls == (2 if rowwise else 2 * 17)      # all rounds in one call per robot, or each
+    for k, (h, (dims, utils)) in enumerate(zip(res.history, _direct_history(task, robots, offers))):
+        assert h["round"] == k + 1 and h["proposer"] == "ab"[k % 2]
+        assert h["dims"] == dims and h["utilities"] == utils          # == on floats: bitwise here
+        assert list(h) == ["round", "proposer", "dims", "utilities", "claims", "accepts", "messages"]
+        assert all(type(v) is float for v in [*h["dims"].values(), *h["utilities"].values()])
+        assert h["claims"] == {"a": None, "b": None} and h["accepts"] == 0
+    # the values differ from round to round (the test would not see a misaligned record)
+    assert len({h["utilities"]["a"] for h in res.history}) == 17
+
+
+def test_rowwise_stats_of_the_test_good_hold_row_by_row():
+    task = _Good1D()
+    X = np.random.default_rng(0).random((9, 1))
+    for i, pos in ((0, (3.0, 4.0)), (1, (-1.0, 2.0))):
+        batch = task.part_stats(X, 2, i, pos)
+        for k in range(len(X)):
+            one = task.part_stats(X[k:k + 1], 2, i, pos)
+            for f in ("dim", "reward", "travel_m", "path_m", "sweep_m2"):
+                assert getattr(batch, f)[k] == getattr(one, f)[0]
