@@ -129,7 +129,9 @@ class Ecosystem:
             founders = [g for g in (self._draw_founder() for _ in
                                     range(settings.initial_population)) if g is not None]
             for g, speed in founders:
-                self._conceive(g, (), settings.energy.initial, None, speed, at_once=True)
+                self._conceive(g, (), settings.energy.initial, None, speed, at_once=True,
+                               defer=True)
+            self._releases()
             for ind in self.living:   # mixed ages, so the first cohort does not die at once
                 ind.birth_tick -= int(self.rng.integers(0, self.max_age // 2 + 1))
                 self.lineage.entries[ind.id].birth_tick = ind.birth_tick
@@ -192,10 +194,12 @@ class Ecosystem:
                 s.physics.model_dump(mode="json"))
 
     def _conceive(self, genotype: Genome, parents: tuple[int, ...], energy: float,
-                  near: np.ndarray | None, newborn_speed: float, *, at_once: bool = False) -> None:
+                  near: np.ndarray | None, newborn_speed: float, *, at_once: bool = False,
+                  defer: bool = False) -> None:
         """A viable child (its modules already taken from the bank): school it (with its own
         seed, drawn now) and release it now (``at_once`` or no gestation) or ``gestation``
-        ticks from now; see the module docstring."""
+        ticks from now; see the module docstring. ``defer``: leave a release due now to the
+        next :meth:`_releases` (the founders, schooled side by side)."""
         seed = int(self.rng.integers(2 ** 63))
         p = {"pid": self.next_pending, "genotype": genotype.to_json(None), "parents": list(parents),
              "energy": float(energy), "near": None if near is None else [float(v) for v in near],
@@ -203,12 +207,10 @@ class Ecosystem:
              "conceived": self.tick_count, "release": self.tick_count + (0 if at_once else
                                                                          self.gestation)}
         self.next_pending += 1
-        if p["release"] <= self.tick_count:
-            body, reports = school_job(self._school_args(genotype, seed))
-            self._release(p, body, reports)
-            return
         self.pending.append(p)
         self._submit(p)
+        if p["release"] <= self.tick_count and not defer:
+            self._releases()
 
     def _submit(self, p: dict) -> None:
         """Start ``p``'s school on the workers (in this process when there are none: then it
