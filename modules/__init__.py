@@ -1,5 +1,6 @@
 """Modular robots: module types, the tree genome and its operators, the pybullet body
-builder, CPG + network brains, rollouts and the search loops that evolve them."""
+builder, CPG + network brains, rollouts and the search loops that evolve them, and 3-D
+pictures of a body (TinyRenderer)."""
 
 from modules.bodies import FIXED_BODIES, fixed_body, quadruped, snake
 from modules.bullet import DirectClient, connect_direct
@@ -12,6 +13,7 @@ from modules.parts import (BRICK, CELL, FACES, HEAD, JOINT, MODULE_TYPES, Module
                            module_type)
 from modules.phenotype import (Robot, World, apply_targets, build, head_poses, joint_states,
                                read_ranges, remove)
+from modules.render import render_body
 from modules.simulate import RolloutResult, evaluate_json, simulate
 from modules.terrain import RoughTerrain, add_heightfield, height_at, terrain_heights
 
@@ -22,6 +24,6 @@ __all__ = [
     "connect_direct", "cpg_structure", "crossover", "evaluate_json", "evolve_bodies", "evolve_brain",
     "add_heightfield", "fixed_body", "head_poses", "height_at", "joint_states", "layout", "module_type", "mutate",
     "param_bounds", "param_vector", "quadruped", "random_brain", "random_genome",
-    "random_params", "random_search", "read_ranges", "remove", "sensor_inputs", "simulate",
+    "random_params", "random_search", "read_ranges", "remove", "render_body", "sensor_inputs", "simulate",
     "snake", "terrain_heights", "validate", "with_params",
 ]
