@@ -229,3 +229,121 @@ def test_mission_progress_bands_energy_bars_and_one_seed_map(tmp_path):
     assert _errorbars(figs["m_energy.png"]) == 2
     assert _bands(figs["progress.png"]) == 4              # two runs overlaid
     assert "seed 0" in figs["m_seed0_map.png"]._suptitle.get_text()
+
+
+def _eco_run(arms=("evolution", "control"), seeds=(0, 1), positions=True):
+    """A small handwritten ecosystem run in the record format of run.py/loop.py: per seed and
+    arm an arena record, founders and children (genomes from random_genome; a child keeps a
+    parent's body with a new brain or gets a new one), deaths, periodic and positions records."""
+    from modules.operators import random_brain, random_genome
+
+    recs = []
+    for s in seeds:
+        for arm in arms:
+            rng = np.random.default_rng(10 * s + (arm == "control"))
+            tag = {"seed": s} if arm == "evolution" and len(arms) == 1 else {"seed": s, "arm": arm}
+            recs.append({**tag, "event": "arena", "size": 3.0, "sources": [[-0.8, 0.6], [0.9, -0.7]],
+                         "source_radius": 0.5, "obstacles": [[0.5, 0.8, 0.3]], "obstacle_size": 0.3})
+            genomes = {}
+            for k in range(4):
+                genomes[k] = g = random_genome(rng, 7, min_modules=2)
+                recs.append({**tag, "event": "birth", "tick": 0, "sim_s": 0.0, "id": k, "parents": [],
+                             "num_modules": g.num_modules, "genome": g.to_json()})
+            nid = 4
+            for t in range(0, 101, 10):
+                if t and t % 20 == 0:        # a child of two living robots
+                    p = [nid - 4, nid - 3]
+                    if rng.random() < 0.6:
+                        g = genomes[p[0]].copy()
+                        g.brain = random_brain(rng)
+                    else:
+                        g = random_genome(rng, 7, min_modules=2)
+                    genomes[nid] = g
+                    speed = 0.05 + (0.002 * t if arm == "evolution" else 0.0) + 0.01 * s
+                    recs.append({**tag, "event": "birth", "tick": t, "sim_s": t / 2, "id": nid,
+                                 "parents": p, "num_modules": g.num_modules, "genome": g.to_json(),
+                                 "newborn_speed": speed})
+                    recs.append({**tag, "event": "death", "id": nid - 4, "tick": t, "cause": "age",
+                                 "children": 1, "gathered": 3.0})
+                    nid += 1
+                alive = [i for i in genomes if i >= nid - 4]
+                recs.append({**tag, "tick": t, "sim_s": t / 2, "population": len(alive), "births": nid - 4,
+                             "deaths": nid - 4, "miscarriages": 0, "mean_energy": 5.0, "max_energy": 9.0,
+                             "bank_modules": 10, "world_modules": 20, "diversity": 0.5, "mean_speed": 0.1,
+                             "intake_rate": 0.5 + 0.01 * t + 0.1 * s, "mean_modules": 4.0})
+                if positions:
+                    for tt in range(t, min(t + 10, 101), 2):
+                        recs.append({**tag, "event": "positions", "tick": tt, "sim_s": tt / 2,
+                                     "robots": [[i, -1 + 0.3 * i + 0.01 * tt, 0.2 * i, 0.1 * tt]
+                                                for i in alive], "stock": [80.0 - tt / 2, 40.0]})
+    summary = {"per_seed": {str(s): {"newborn_speed_gain": 0.1 + 0.01 * s,
+                                     "control_newborn_speed_gain": 0.0 if "control" in arms else None}
+                            for s in seeds}}
+    return _run(recs, summary, {"seeds": list(seeds)}, "eco")
+
+
+def test_ecosystem_family_ignores_the_brain():
+    from experiments.kinds.ecosystem.plots import family
+    from modules import Genome, Node, quadruped, snake
+
+    a, b = snake(3, rng=np.random.default_rng(0)), snake(3, rng=np.random.default_rng(1))
+    assert a != b and family(a) == family(b) == family(a.to_json())
+    assert family(snake(4)) != family(a) and family(quadruped()) != family(a)
+
+    def body(brick_turn, joint_turn, face="left"):
+        j = Node("joint", joint_turn, (0.5, 0.0, 0.0) * 2)
+        return Genome(Node("head", children={face: Node("brick", brick_turn), "front": j}))
+    assert family(body(0, 0)) == family(body(1, 0))      # a leaf brick's quarter turn changes nothing
+    assert family(body(0, 0)) != family(body(0, 1))      # a joint's turn changes its axes
+    assert family(body(0, 0)) != family(body(0, 0, "right"))
+
+
+def test_ecosystem_pictures_evolution_vs_control_lineage_gallery_and_arena_gif(tmp_path):
+    import time
+
+    from PIL import Image
+
+    from experiments.kinds.ecosystem import plot as eco_plot
+
+    t0 = time.perf_counter()
+    figs = _plot(eco_plot, [_eco_run()], tmp_path)
+    assert time.perf_counter() - t0 < 15
+    for name in ("population.png", "births_deaths.png", "bank.png", "diversity.png", "evolution.png",
+                 "lineage.png", "gallery.png", "arena.gif"):
+        assert (tmp_path / name).exists(), name
+    evo = figs["evolution.png"]
+    assert len(evo.axes) == 3 and _bands(evo) == 6              # 3 panels x 2 arms, 2 seeds each
+    for ax in evo.axes:
+        labels = [ln.get_label() for ln in ax.get_lines()]
+        assert any(l.startswith("evolution") for l in labels)
+        assert any(l.startswith("control") for l in labels)
+    speed = {ln.get_label().split(" ")[0]: ln.get_ydata() for ln in evo.axes[0].get_lines()}
+    assert np.nanmean(speed["evolution"]) > np.nanmean(speed["control"])
+    assert "control +0.000" in evo._suptitle.get_text()
+    assert _bands(figs["population.png"]) == 5    # population and mean energy of both arms, max energy
+    # the gallery: six 3-D renders (images, not patches) with their children in the title
+    gal = figs["gallery.png"]
+    assert len(gal.axes) == 6 and all(len(ax.images) == 1 for ax in gal.axes)
+    assert all("children" in ax.get_title() and "family" in ax.get_title() for ax in gal.axes)
+    img = gal.axes[0].images[0].get_array()
+    assert img.shape == (120, 160, 3)
+    # the lineage is coloured by family: the children that kept a parent's body share its colour
+    lin = figs["lineage.png"]
+    assert "family" in lin.axes[0].get_title() and "seed 0" in lin.axes[0].get_title()
+    assert len({ln.get_color() for ln in lin.axes[0].get_lines() if ln.get_linewidth() == 2.0}) > 1
+    with Image.open(tmp_path / "arena.gif") as gif:
+        assert 1 < gif.n_frames <= 80 and gif.size[0] <= 320
+
+
+def test_ecosystem_pictures_degrade_without_the_new_records(tmp_path):
+    from experiments.kinds.ecosystem import plot as eco_plot
+
+    figs = _plot(eco_plot, [_eco_run(arms=("evolution",), positions=False)], tmp_path)
+    assert not (tmp_path / "arena.gif").exists()               # no positions records: no GIF
+    evo = figs["evolution.png"]
+    assert all(not any("control" in ln.get_label() for ln in ax.get_lines()) for ax in evo.axes)
+    old = [{k: v for k, v in r.items() if k not in ("sim_s", "newborn_speed", "intake_rate",
+                                                      "mean_modules", "num_modules")}
+           for r in _eco_run(arms=("evolution",), positions=False).records if r.get("event") != "arena"]
+    figs = _plot(eco_plot, [_run(old, config={"seeds": [0, 1]})], tmp_path / "old")
+    assert "evolution.png" not in figs and "gallery.png" in figs
