@@ -10,12 +10,24 @@ One :meth:`Ecosystem.tick` (``substeps`` physics steps of 1/240 s) does, in orde
 4. *faults and self-repair*: draw faults, run each robot's detector at the end of its window,
    re-learn in the sandbox when it fires, and log before/after/repair speeds
    (:mod:`ecosystem.repair`);
-5. *mating and birth*: pairs that meet and are willing (:mod:`ecosystem.mating`) make a child
-   genome; a birth needs the child's modules in the organ bank, a viability test in the sandbox
-   (else a miscarriage) and the robot school; the child is built next to its parents with the
-   energy its parents give it;
-6. *death*: energy <= 0 or age >= ``max_age``: the body is removed and its modules go back to
+5. *mating and conception*: pairs that meet and are willing (:mod:`ecosystem.mating`) make a
+   child genome; a conception needs the child's modules in the organ bank (taken at once) and
+   a viability test in the sandbox (else a miscarriage); the test's speed is the child's
+   *newborn speed* (its inherited body and brain, before school);
+6. *release*: ``gestation`` s after conception the schooled child is built where its parents
+   met, with the energy they gave it. The school (:mod:`ecosystem.school`) starts at conception
+   with its own seed drawn from the world's generator, on ``school_workers`` worker processes
+   (:meth:`evolution.Evaluator.submit`) while the world goes on, or in this process at release
+   when there are none; the result, and so every record, is the same either way (tested);
+7. *death*: energy <= 0 or age >= ``max_age``: the body is removed and its modules go back to
    the bank.
+
+**The control** (``selection.mode = "random"``, :class:`ecosystem.settings.SelectionSettings`):
+step 5 is replaced by random pairs of living robots at ``selection.birth_rate`` births per
+simulated second, hunger does not kill (energy is kept at >= 0) and, when the bank cannot
+supply a child, uniformly drawn robots other than its parents are recycled (cause
+``culled``). Births, school, inheritance and mutation are those of the natural world, so what
+differs is selection alone.
 
 The initial population is drawn at random (each genome must pass the viability test and find
 its modules in the bank) with ages uniform in [0, max_age / 2], so that the first generation
@@ -24,8 +36,10 @@ does not die of age all at once. Nothing bounds the population but the world: bi
 dead the run goes on (sources regrow, nothing happens) and :attr:`Ecosystem.extinct` is true.
 
 Events (:attr:`Ecosystem.events`, drained by the caller) are dicts with ``event`` in
-``birth``, ``death``, ``mating``, ``miscarriage``, ``fault``, ``repair``, ``school``,
-``extinction``, the tick and the ids involved.
+``birth`` (with ``newborn_speed`` m/s and the ``conceived`` tick), ``death``, ``mating``,
+``miscarriage``, ``fault``, ``repair``, ``school``, ``extinction``, the tick and the ids
+involved. Children in gestation are in :attr:`Ecosystem.pending` (their modules count as in
+use for the organ bank's conservation, and are part of a snapshot).
 
 Checkpoints and exact resume: :meth:`snapshot` returns JSON values and numpy arrays (the rng
 state, the organ bank, the lineage, every individual's genomes, energy, counters and EMAs, and

@@ -134,3 +134,88 @@ def test_resume_after_kill_continues_the_uninterrupted_trajectory(tmp_path):
     s_want = {k: v for k, v in json.loads((ref_dir / "summary.json").read_text()).items()
               if "wall" not in k}
     assert s_got == s_want
+
+
+def test_control_arm_resumed_mid_way_continues_the_uninterrupted_trajectory(tmp_path):
+    import tomllib
+
+    from experiments.runner import resume, start
+    text = TINY_TOML.format(ticks=180).replace('seeds = [0]', 'seeds = [0]\ncontrol = true')
+    (tmp_path / "eco.toml").write_text(text)
+    kind, cfg = validate(tomllib.loads(text), "eco.toml")
+    ref_dir = start(kind, cfg, "eco", run_path=tmp_path / "ref")      # uninterrupted
+    want = strip_wall(read_records(ref_dir))
+    assert {r.get("arm") for r in want} == {"evolution", "control"}
+
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "run", "eco.toml",
+                             "--out", "o"], cwd=tmp_path, env=cli_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    run = None
+    while time.time() < deadline and proc.poll() is None:
+        dirs = run_dirs(tmp_path / "o")
+        state = dirs[0] / "checkpoints" / "0" / "state.json" if dirs else None
+        try:
+            if state is not None and json.loads(state.read_text())["state"]["_arm"] == "control":
+                run = dirs[0]
+                break
+        except (OSError, ValueError, KeyError):
+            pass
+        time.sleep(0.01)
+    assert run is not None, "no control-arm checkpoint was written before the run ended"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    resume(run)
+    assert strip_wall(read_records(run)) == want
+    s_got = {k: v for k, v in json.loads((run / "summary.json").read_text()).items()
+             if "wall" not in k}
+    s_want = {k: v for k, v in json.loads((ref_dir / "summary.json").read_text()).items()
+              if "wall" not in k}
+    assert s_got == s_want
+
+
+def test_control_arm_runs_at_the_evolution_arms_birth_rate():
+    kind, cfg = _cfg(control=True, ticks=150)
+    log = SeedLog(None, 0)
+    summary = kind.run(cfg, 0, log)
+    births = [r for r in log.records if r.get("event") == "birth" and r["parents"]]
+    evo = [b for b in births if b["arm"] == "evolution"]
+    assert summary["births"] == len(evo) > 0
+    sim_s = 150 / 30
+    assert summary["control_birth_rate"] == pytest.approx(len(evo) / sim_s)
+    matings = [r for r in log.records if r.get("event") == "mating" and r["arm"] == "control"]
+    assert matings and all(m["random"] for m in matings)
+    # the control's deaths are of age or recycling, never of hunger
+    assert all(r["cause"] in ("age", "culled") for r in log.records
+               if r.get("event") == "death" and r["arm"] == "control")
+    assert {"newborn_speed_gain", "control_newborn_speed_gain", "sim_s"} <= set(summary)
+    assert all("newborn_speed" in b for b in births)
+    arenas = [r for r in log.records if r.get("event") == "arena"]
+    assert [a["arm"] for a in arenas] == ["evolution", "control"]
+    assert 0 < arenas[0]["feeding_fraction"] <= 1
+
+
+def test_newborn_speed_gain_by_hand():
+    from experiments.kinds.ecosystem import speed_gain
+    births = [(0.0, 1.0), (10.0, 2.0), (50.0, 9.0), (90.0, 3.0), (95.0, 5.0)]
+    # first quarter (t < 25): mean 1.5; last quarter (t >= 75): mean 4.0
+    assert speed_gain(births, 100.0) == pytest.approx(4.0 / 1.5)
+    assert speed_gain(births[:3], 100.0) is None          # nothing in the last quarter
+    assert speed_gain([(0.0, 0.0), (80.0, 1.0)], 100.0) is None
+
+
+def test_aggregate_intervals_by_hand():
+    from experiments.kinds.ecosystem import aggregate
+    kind, cfg = _cfg(control=True)
+    per_seed = {0: {"newborn_speed_gain": 1.2, "control_newborn_speed_gain": 1.0},
+                1: {"newborn_speed_gain": 1.4, "control_newborn_speed_gain": 1.1},
+                2: {"newborn_speed_gain": 1.4, "control_newborn_speed_gain": 1.0}}
+    out = aggregate(cfg, per_seed)
+    # differences 0.2, 0.3, 0.4: mean 0.3, sd 0.1, t(0.975, 2) = 4.3027
+    half = 4.3027 * 0.1 / 3 ** 0.5
+    assert out["gain_difference"]["mean"] == pytest.approx(0.3)
+    assert out["gain_difference"]["ci95"] == pytest.approx([0.3 - half, 0.3 + half], abs=1e-4)
+    assert out["evolution_beats_control"] is True
+    assert out["newborn_speed_gain"]["mean"] == pytest.approx(4.0 / 3)
+    per_seed[2]["newborn_speed_gain"] = 0.5               # differences 0.2, 0.3, -0.5
+    assert aggregate(cfg, per_seed)["evolution_beats_control"] is None

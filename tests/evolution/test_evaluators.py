@@ -35,6 +35,22 @@ def test_process_pool_same_results_in_order():
         assert ev.map(seeded_fitness, ITEMS[::-1]) == EXPECTED[::-1]
 
 
+def _fails(x: int) -> int:
+    raise ValueError(f"bad item {x}")
+
+
+def test_submit_gives_futures_of_the_same_results():
+    futs = [SerialEvaluator().submit(seeded_fitness, x) for x in ITEMS]
+    assert [f.result() for f in futs] == EXPECTED
+    with pytest.raises(ValueError, match="bad item 4"):
+        SerialEvaluator().submit(_fails, 4).result()
+    with ProcessPoolEvaluator(2) as ev:
+        futs = [ev.submit(seeded_fitness, x) for x in ITEMS]
+        assert [f.result() for f in futs] == EXPECTED
+        with pytest.raises(ValueError, match="bad item 4"):
+            ev.submit(_fails, 4).result()
+
+
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray not importable")
 def test_ray_same_results_in_order():
     ev = RayEvaluator(num_cpus=2)

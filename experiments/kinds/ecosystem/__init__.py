@@ -2,27 +2,41 @@
 and are recycled, hands-free (seed 000, part 3; :mod:`ecosystem`).
 
 One seed runs :class:`ecosystem.Ecosystem` for ``ticks`` ticks (a tick is ``substeps`` physics
-steps of 1/240 s). Records (``metrics.jsonl``):
+steps of ``physics.time_step`` s; every world setting is a key of :class:`ecosystem.Settings`,
+embedded as it is). With ``control = true`` the seed then runs the *control arm*: the same
+world and seed with selection removed (``selection.mode = "random"``: random pairs at the
+evolution arm's measured birth rate, no death of hunger; :mod:`ecosystem.loop`), and every
+record carries ``arm`` ("evolution" or "control"). Records (``metrics.jsonl``):
 
-- every ``record_every`` ticks, a periodic record: ``tick``, ``population``, ``births``,
-  ``deaths``, ``miscarriages`` (cumulative counts since the start; ``births`` are children of
-  matings, the initial robots are ``founders`` in the summary), ``matings``, ``faults``,
-  ``repairs`` (completed; ``repairs_started`` counts detections), ``bank_modules`` (free modules in
-  the organ bank), ``world_modules`` (modules in living robots), ``mean_energy``,
-  ``max_energy`` (J), ``mean_speed`` (m/s), ``diversity`` (mean pairwise distance of body
-  descriptors), ``source_stock`` (J), ``wall_s``;
-- event records with ``event`` in ``birth`` (``id``, ``parents``, ``genome`` JSON), ``school``
-  (what the newborn learned: each stage's fitness before/after), ``mating`` (``ids``,
-  ``outcome``: birth, miscarriage, no_modules or capacity), ``miscarriage`` (``parents``,
-  ``reason``), ``death`` (``id``, ``cause``: energy or age), ``fault`` (``id``, ``kind``:
-  lock or detach), ``repair`` (``id``, ``fault``, ``speed_before``, ``speed_after_fault``,
+- every ``record_every`` ticks, a periodic record: ``tick``, ``sim_s``, ``population``,
+  ``pending`` (in gestation), ``births``, ``deaths``, ``miscarriages`` (cumulative counts since
+  the start; ``births`` are children of matings, the initial robots are ``founders`` in the
+  summary), ``matings``, ``faults``, ``repairs`` (completed; ``repairs_started`` counts
+  detections), ``bank_modules`` (free modules in the organ bank), ``world_modules`` (modules in
+  living robots), ``mean_energy``, ``max_energy`` (J), ``intake_rate`` (J eaten per living
+  robot per s since the previous record), ``mean_modules``, ``mean_speed`` (m/s),
+  ``diversity`` (mean pairwise distance of body descriptors), ``source_stock`` (J), ``wall_s``;
+- ``{"event": "arena"}`` once per arm (size, sources, feeding radius, obstacles,
+  ``feeding_fraction``: share of the floor within feeding range) and, every
+  ``positions_every`` ticks, ``{"event": "positions", "robots": [[id, x, y, yaw], ...]}``;
+- event records with ``event`` in ``birth`` (``id``, ``parents``, ``genome`` JSON,
+  ``newborn_speed``: the viability test's speed, m/s, of the inherited body and brain before
+  school; ``conceived`` tick), ``school`` (what the newborn learned: each stage's fitness
+  before/after), ``mating`` (``ids``, ``outcome``: birth, conceived, miscarriage, no_modules or
+  capacity; ``random`` in the control), ``miscarriage`` (``parents``, ``reason``), ``death``
+  (``id``, ``cause``: energy, age or culled), ``fault`` (``id``, ``kind``: lock or detach),
+  ``repair`` (``id``, ``fault``, ``speed_before``, ``speed_after_fault``,
   ``speed_after_repair`` in m/s), ``extinction``.
 
-Summary: ``ticks``, ``births``, ``deaths``, ``miscarriages``, ``final_population``,
+Summary: ``ticks``, ``sim_s``, ``births``, ``deaths``, ``miscarriages``, ``final_population``,
 ``repairs`` (completed repairs), ``faults``, ``matings``, ``max_population``, ``extinct``,
 ``school_gain`` (mean over school stages of fitness after minus before, m/s),
 ``repair_recovery`` (mean speed after repair minus after fault, m/s, over repairs of injected
-faults), ``wall_s``.
+faults), ``feeding_fraction``, ``mean_newborn_speed``, ``newborn_speed_gain`` (last-quarter over
+first-quarter mean newborn speed of the children of matings, :func:`speed_gain`) and, with the
+control, ``control_newborn_speed_gain``, ``control_birth_rate`` and the control's counts;
+``wall_s``, ``sim_s_per_wall_s``. Across seeds (:func:`aggregate`): each arm's gain and the
+per-seed difference with 95 % t-intervals, and ``evolution_beats_control``.
 
 Resume: every ``checkpoint_every`` ticks the world is rebuilt from its own snapshot
 (:meth:`ecosystem.Ecosystem.canonicalize`) and the snapshot is saved with
