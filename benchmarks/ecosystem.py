@@ -78,19 +78,6 @@ def _fixed_world(n: int, physics: str = "default", size: float = 8.0) -> dict:
             "physics": dict(ph), "substeps": substeps}
 
 
-def _use_physics(world: World, physics) -> None:
-    """Give ``world`` the settings' engine step and iterations if it does not have them yet
-    (the ecosystem's own world takes them from the settings once ``ecosystem.loop`` passes
-    them on; until then the benchmark sets them here, so both sides run the same engine)."""
-    if (world.time_step, world.solver_iterations) != (physics.time_step,
-                                                      physics.solver_iterations):
-        world.time_step = float(physics.time_step)
-        world.solver_iterations = int(physics.solver_iterations)
-        pb.setPhysicsEngineParameter(fixedTimeStep=world.time_step,
-                                     numSolverIterations=world.solver_iterations,
-                                     physicsClientId=world.client)
-
-
 class _Clock:
     """CPU and wall seconds spent in :meth:`run`."""
 
@@ -110,7 +97,8 @@ class _Clock:
 def bench_ticks(n: int, ticks: int, physics: str = "default", chunks: int = 4) -> dict:
     s = settings_from_dict(_fixed_world(n, physics))
     eco = Ecosystem(s, 0)
-    _use_physics(eco.world, s.physics)
+    assert (eco.world.time_step, eco.world.solver_iterations) == (s.physics.time_step,
+                                                                  s.physics.solver_iterations)
     for _ in range(30):                       # settle
         eco.tick()
     assert eco.population == n

@@ -182,8 +182,9 @@ class FaultSettings(_Table):
 class PhysicsSettings(_Table):
     """The physics engine's step (s) and constraint-solver iterations, in the world and in
     every sandbox. The default is :mod:`modules.phenotype`'s (1/240 s, 50 iterations); the
-    ``ecosystem_evolution`` config uses 1/120 s and 20 iterations (about 2.7x faster for 30
-    robots; gaits measured in both agree, see ``tests/ecosystem/test_physics.py``)."""
+    ``ecosystem_evolution`` config uses 1/120 s and 20 iterations (about 2.1x faster for 30
+    robots: 5.5 against 2.6 simulated s per CPU s, ``benchmarks/ecosystem.py``; gaits measured
+    in both agree, see ``tests/ecosystem/test_physics.py``)."""
 
     time_step: float = Field(1.0 / 240.0, ge=1.0 / 1000.0, le=1.0 / 60.0,
                              description="physics step, s")
