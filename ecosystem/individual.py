@@ -11,9 +11,13 @@ Lamarckian heredity.
 phases). ``velocity`` and ``track`` are exponential moving averages (time constant
 :data:`EMA_TAU` s) of the head's horizontal velocity (m/s, a 2-vector, so that a body that
 only jiggles in place averages to about zero) and of the mean joint tracking error
-|target - angle| (rad); ``speed`` is the norm of ``velocity``, the robot's locomotion speed; ``expected_speed``/``expected_track`` are what the brain expects, the
-same figures measured over the robot's first detection window after release or repair (its
-own experience of its healthy body).
+|target - angle| (rad); ``speed`` is the norm of ``velocity``, the robot's locomotion speed; ``expected_speed``/``expected_track`` are what the brain expects *in free
+space*: an EMA of the same figures over the robot's healthy, unobstructed detection windows
+since its release or its last repair (None until it has had one; see :mod:`ecosystem.repair`).
+The detector's own state is kept at the end of the record: ``suspicion`` (abnormal windows in a
+row), ``known_locked`` (the DOF the robot knows are locked, from its last repair), ``window``
+(what it gathered over its current window, :class:`ecosystem.repair.Window`), ``expected_up``
+(its head's expected up vector) and ``learnt_windows`` (how many windows the expectation holds).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ecosystem.organ_bank import module_counts
+from ecosystem.repair import Window
 from modules.genome import Genome, layout
 from modules.phenotype import Robot
 
@@ -70,6 +75,11 @@ class Individual:
     prev_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))
     robot: Robot | None = None
     fresh_brain: bool = False       # brain changed since the batch was built (not saved)
+    suspicion: int = 0              # abnormal detection windows in a row
+    known_locked: set = field(default_factory=set)
+    window: Window = field(default_factory=Window)
+    expected_up: list | None = None  # expected head up vector in free space
+    learnt_windows: int = 0          # healthy free windows in the expectation
 
     @property
     def speed(self) -> float:
@@ -102,7 +112,11 @@ class Individual:
                 "locked": sorted([list(k) for k in self.locked]),
                 "fault": None if self.fault is None else json.loads(json.dumps(self.fault)),
                 "children": self.children, "gathered": self.gathered,
-                "prev_xy": [float(v) for v in self.prev_xy]}
+                "prev_xy": [float(v) for v in self.prev_xy],
+                "suspicion": self.suspicion,
+                "known_locked": sorted([list(k) for k in self.known_locked]),
+                "window": self.window.to_state(), "expected_up": self.expected_up,
+                "learnt_windows": self.learnt_windows}
 
     @classmethod
     def from_state(cls, d: dict[str, Any]) -> "Individual":
@@ -117,4 +131,10 @@ class Individual:
                    last_mating=int(d["last_mating"]),
                    locked={(str(p), int(k)) for p, k in d["locked"]}, fault=d["fault"],
                    children=int(d["children"]), gathered=float(d["gathered"]),
-                   prev_xy=np.asarray(d["prev_xy"], dtype=float))
+                   prev_xy=np.asarray(d["prev_xy"], dtype=float),
+                   suspicion=int(d.get("suspicion", int(bool(d["suspect"])))),
+                   known_locked={(str(p), int(k)) for p, k in d.get("known_locked", [])},
+                   window=Window.from_state(d.get("window")),
+                   expected_up=d.get("expected_up"),
+                   learnt_windows=int(d.get("learnt_windows",
+                                            0 if d["expected_speed"] is None else 2)))

@@ -48,7 +48,8 @@ from ecosystem.individual import EMA_TAU, Individual
 from ecosystem.lineage import Lineage, LineageEntry
 from ecosystem.mating import child_genome, heritable, mating_pairs
 from ecosystem.organ_bank import OrganBank, conservation_error, module_counts
-from ecosystem.repair import detach, draw_fault, motion_mismatch, relearn
+from ecosystem.repair import (Verdict, Window, assess, detach, draw_fault, learn, learn_up,
+                              relearn, repair_figures, senses)
 from ecosystem.school import school
 from ecosystem.settings import Settings
 from ecosystem.viability import viability_test
@@ -247,6 +248,7 @@ class Ecosystem:
             prev = np.array([i.prev_xy for i in self.living])
             vel = (xy - prev) / self.dt
             tgt = np.clip(targets, -self._pad.limits, self._pad.limits)
+            self._targets = tgt              # the fault detector's joint figures
             ndof = np.maximum(mask.sum(axis=1), 1)
             track = (np.abs(tgt - q) * mask).sum(axis=1) / ndof
             power = (np.abs(tau * qd) * mask).sum(axis=1)
@@ -278,28 +280,54 @@ class Ecosystem:
             self.events.append({"event": "extinction", "tick": self.tick_count})
 
     def _faults_and_repair(self) -> bool:
+        """Draw faults; add this tick's senses to every robot's detection window and judge
+        the windows that end now (:mod:`ecosystem.repair`)."""
         s, t = self.s, self.tick_count
+        fs = s.faults
         changed = False
         draws = self.rng.random(len(self.living))
+        robots = [i.robot for i in self.living]
+        blocked, up = senses(robots, self.world.client, fs.clearance)
+        ndof = self._pad.mask.sum(axis=1)
         for row, ind in enumerate(list(self.living)):
-            if t == ind.calibrate_at:
-                ind.expected_speed, ind.expected_track = ind.speed, ind.track
-            if (ind.fault is None and ind.expected_speed is not None and s.faults.rate > 0
-                    and draws[row] < s.faults.rate * self.dt):
+            if (ind.fault is None and t >= ind.calibrate_at and fs.rate > 0
+                    and draws[row] < fs.rate * self.dt):
                 changed |= self._inject(ind)
-            if t >= ind.next_check and ind.expected_speed is not None:
+            if t < ind.calibrate_at:         # still settling after its release
+                continue
+            k = int(ndof[row])
+            ind.window.add(self._keys[row], self._q[row, :k], self._targets[row, :k],
+                           bool(blocked[row]), ind.speed, ind.track, up[row])
+            if t >= ind.next_check:
                 ind.next_check = t + self.window
-                if ind.fault is not None and ind.fault.get("repaired_at") is not None:
-                    self._finish_repair(ind)
-                elif motion_mismatch(ind.speed, ind.track, ind.expected_speed,
-                                     ind.expected_track, s.faults):
-                    if ind.suspect:          # two windows in a row: a fault, not a bump
-                        ind.suspect = False
-                        changed |= self._repair(ind)
-                    else:
-                        ind.suspect = True
-                else:
-                    ind.suspect = False
+                changed |= self._check_window(ind)
+        return changed
+
+    def _check_window(self, ind: Individual) -> bool:
+        """The end of ``ind``'s detection window: finish a repair in progress, judge the
+        window, learn the free-space expectation from a healthy free one, repair after
+        ``confirm`` abnormal ones in a row."""
+        fs = self.s.faults
+        win, ind.window = ind.window, Window()
+        if ind.fault is not None and ind.fault.get("repaired_at") is not None:
+            self._finish_repair(ind)
+        if win.ticks < max(1, self.window // 2):     # too little of it to judge
+            return False
+        v = assess(win, ind.expected_speed, ind.expected_track, ind.expected_up,
+                   ind.learnt_windows, ind.known_locked, fs)
+        changed = False
+        if v.state == "healthy":
+            ind.suspicion = 0
+            ind.expected_speed = learn(ind.expected_speed, win.speed, fs.learn_rate)
+            ind.expected_track = learn(ind.expected_track, win.track, fs.learn_rate)
+            ind.expected_up = learn_up(ind.expected_up, win.up, fs.learn_rate)
+            ind.learnt_windows += 1
+        elif v.state == "abnormal":
+            ind.suspicion += 1
+            if ind.suspicion >= fs.confirm:
+                ind.suspicion = 0
+                changed = self._repair(ind, v)
+        ind.suspect = ind.suspicion > 0
         return changed
 
     def _inject(self, ind: Individual) -> bool:
@@ -317,6 +345,7 @@ class Ecosystem:
         else:
             new, mtype = detach(ind.body, f["path"])
             ind.locked = {k for k in ind.locked if k[0] != f["path"]}
+            ind.known_locked = {k for k in ind.known_locked if k[0] != f["path"]}
             self._rebuild_body(ind, new)
             self.bank.give({mtype: 1})
             ev["path"], ev["module"] = f["path"], mtype
@@ -334,16 +363,26 @@ class Ecosystem:
         self._lift(ind)
         ind.fresh_brain = True
 
-    def _repair(self, ind: Individual) -> bool:
+    def _repair(self, ind: Individual, verdict: Verdict | None = None) -> bool:
+        """The detector fired: count it (a detection when ``ind`` carries an injected fault,
+        else a false alarm) and re-learn; the free-space expectation is learnt afresh."""
         s = self.s
         new, rep = relearn(ind.body, ind.locked, s.school, s.faults, self.rng,
                            substeps=s.substeps)
         self.counts["repairs"] += 1
+        hit = "faults_detected" if ind.fault is not None else "false_alarms"
+        self.counts[hit] = self.counts.get(hit, 0) + 1
         f = ind.fault if ind.fault is not None else {"kind": "none", "tick": None,
                                                      "speed_before": ind.expected_speed}
         f.update(repaired_at=self.tick_count, speed_after_fault=ind.speed,
                  sandbox_before=rep.before, sandbox_after=rep.after, rollouts=rep.rollouts)
+        if verdict is not None:
+            f["signs"] = {"slow": verdict.slow, "free": verdict.free, "tipped": verdict.tipped,
+                          "stuck": [list(k) for k in verdict.stuck]}
         ind.fault = f
+        ind.known_locked = set(ind.locked)   # re-learning with them was the diagnosis
+        ind.expected_speed = ind.expected_track = ind.expected_up = None
+        ind.learnt_windows = 0
         if rep.after > rep.before:
             ind.body = new
             ind.fresh_brain = True
@@ -359,13 +398,20 @@ class Ecosystem:
                             "speed_after_fault": f["speed_after_fault"],
                             "speed_after_repair": ind.speed,
                             "sandbox_before": f["sandbox_before"],
-                            "sandbox_after": f["sandbox_after"], "rollouts": f["rollouts"]})
+                            "sandbox_after": f["sandbox_after"], "rollouts": f["rollouts"],
+                            "signs": f.get("signs")})
         self.counts["repairs_done"] += 1
         if f["kind"] != "none":
             self.counts["recovery_n"] += 1
             self.counts["recovery_sum"] += float(ind.speed - f["speed_after_fault"])
         ind.fault = None
-        ind.expected_speed, ind.expected_track = ind.speed, ind.track
+
+    def repair_figures(self) -> dict:
+        """The fault detector's precision and recall so far (:func:`ecosystem.repair.
+        repair_figures`): ``repair_precision``, ``repair_recall``, ``false_alarms``,
+        ``faults_injected``, ``faults_detected`` (and ``repairs_started``); a ratio is None
+        while its denominator is 0."""
+        return repair_figures(self.counts)
 
     def _mating(self) -> bool:
         s, t = self.s, self.tick_count

@@ -166,16 +166,28 @@ class SchoolSettings(_Table):
 class FaultSettings(_Table):
     """Fault injection and self-repair: each healthy robot suffers a fault with probability
     ``rate`` per second; a fault is a locked joint with probability ``p_lock``, else a leaf
-    module detaches. Detection: see :mod:`ecosystem.repair`. Re-learning is a school "move"
-    stage of ``generations``."""
+    module detaches. Detection (see :mod:`ecosystem.repair`): every ``window`` s a robot judges
+    its motion against its own free-space expectation, by its own senses (touch, range sensors,
+    joint encoders); ``confirm`` abnormal windows in a row are a fault. Re-learning is a school
+    "move" stage of ``generations``."""
 
     rate: float = Field(0.0, ge=0, le=10.0, description="faults per healthy robot per s")
     p_lock: float = Field(0.5, ge=0, le=1, description="share of faults that lock a joint "
                           "(the rest detach a leaf module)")
     window: float = Field(3.0, gt=0, le=60.0, description="fault detection window, s")
     speed_ratio: float = Field(0.4, ge=0, le=1, description="slower than this share of the "
-                               "expected speed is a fault")
-    track_error: float = Field(0.25, gt=0, description="joint tracking error scale, rad")
+                               "expected free-space speed, in free space, is a fault")
+    track_error: float = Field(0.25, gt=0, description="a joint commanded through more than "
+                               "this over a window that did not move is locked, rad")
+    clearance: float = Field(0.15, ge=0, le=2.0, description="a range reading under this "
+                             "is an obstruction ahead, m (0: only touch counts)")
+    obstructed_share: float = Field(0.1, ge=0, le=1, description="a window with more of its "
+                                    "ticks touching something sideways or with something "
+                                    "within the clearance is obstructed (no speed verdict)")
+    learn_rate: float = Field(0.3, gt=0, le=1, description="weight of a healthy free window "
+                              "in the expected speed and tracking error (an EMA)")
+    confirm: int = Field(2, ge=1, le=20, description="abnormal windows in a row that "
+                         "declare a fault")
     generations: int = Field(3, ge=1, le=1000, description="re-learning ES generations")
 
 
