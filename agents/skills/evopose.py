@@ -495,6 +495,11 @@ class PoseTracker:
         self.last: PoseResult | None = None
         self.frame = 0
 
+    def set_intrinsics(self, K) -> None:
+        """Switch the camera matrix (a zoom, or another camera with the same frame): the track
+        (population and prediction, which live in the camera frame) carries over."""
+        self.K = validate_intrinsics(K)
+
     def _bounds(self, image: np.ndarray) -> np.ndarray:
         b = default_bounds(self.model, image, self.K)
         if self.last is not None and not self.last.low_confidence:

@@ -24,16 +24,19 @@ Frames and units (SI: m, s, rad):
   number of false points with mean ``glints`` per frame, uniform in the target's image box.
 - **Guidance** (the seed's phases): ballistic (coast), reaching (to a hold point at
   ``inspection_range`` on the approach axis), inspection (a fly-around at that range in the
-  orbit plane), final approach (down the V-bar or R-bar axis to ``capture_range`` at
-  ``approach_speed``), capture. A PD law with CW feed-forward on the *estimated* relative
-  state (an alpha-beta filter over EvoPose's position fixes, with lock-in and gating; see
-  :class:`AlphaBeta`), saturated at ``max_accel``. Before lock-in the chaser coasts.
-  A frame without a confident fix keeps the filter's prediction. Docking succeeds when the
-  true range is within ``capture_tolerance`` of ``capture_range``, the true relative speed
-  below ``capture_speed`` and the lateral offset from the axis below ``capture_tolerance``;
-  a true range below ``keep_out`` is a collision. (Docking to the tumbling target's own port,
-  and the panels sweeping through the approach corridor, are not modelled: capture is by a
-  robotic arm at ``capture_range`` from the centre, as the seed expects for servicing.)
+  orbit plane), final approach (to ``capture_range`` at ``approach_speed``, braking
+  exponentially at the end: :func:`approach_profile`), capture. A PD law with CW feed-forward
+  on the *estimated* relative state (an alpha-beta filter over EvoPose's position fixes, with
+  lock-in and gating; see :class:`AlphaBeta`), saturated at ``max_accel``. Before lock-in the
+  chaser coasts. A frame without a confident fix keeps the filter's prediction. The final
+  approach goes down the fixed V-bar or R-bar axis (position-only guidance), or — attitude
+  guidance — after an *alignment* fly-around onto the axis of the target's docking port,
+  down that axis as it turns with the target (:func:`synchronised_reference`, on the
+  attitude and rate of :class:`AttitudeFilter`). The kind's module docstring defines docking
+  success. Ports: :data:`PORT_AXES_BODY`; the capture mechanism (an arm or probe, as the seed
+  expects for servicing) reaches the port from ``capture_range`` off the target centre. The
+  panels sweeping through a corridor other than the port axes are not modelled beyond the
+  ``keep_out`` sphere.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ import numpy as np
 
 MU_EARTH = 3.986004418e14  # m^3 / s^2
 APPROACH_BRAKING = 0.05  # 1/s, rate of the exponential braking at the end of the final approach
-PHASES = ("ballistic", "reaching", "inspection", "final_approach", "captured")
+PHASES = ("ballistic", "reaching", "inspection", "alignment", "final_approach", "captured", "contact_failed")
 
 
 def mean_motion(altitude_m: float) -> float:
@@ -201,16 +204,7 @@ def phase_reference(phase: str, t_in: float, hold_axis: np.ndarray, cfg) -> tupl
         dR = np.array([[-np.sin(phi), -np.cos(phi), 0], [np.cos(phi), -np.sin(phi), 0], [0, 0, 0]])
         return Rz @ hold_axis * r_i, (dR @ hold_axis * r_i * rate if moving else np.zeros(3))
     if phase == "final_approach":
-        # constant closing speed, then an exponential braking onto the capture range (speed
-        # continuous, so the PD does not overshoot into the keep-out sphere)
-        v0, lam, rc = cfg.approach_speed, APPROACH_BRAKING, cfg.capture_range
-        d1 = rc + v0 / lam
-        t1 = max(0.0, (r_i - d1) / v0)
-        if t_in < t1:
-            d, v = r_i - v0 * t_in, -v0
-        else:
-            e = np.exp(-lam * (t_in - t1))
-            d, v = rc + (min(d1, r_i) - rc) * e, -lam * (min(d1, r_i) - rc) * e
+        d, v, _ = approach_profile(t_in, cfg)
         return hold_axis * d, hold_axis * v
     return np.zeros(3), np.zeros(3)
 
@@ -260,3 +254,194 @@ def render_corners(model, R_target, r_chaser, R_cam, K, image_size, sun_lvlh, rn
     labels = np.concatenate([keep, -np.ones(len(g), dtype=int)])
     order = rng.permutation(len(points))
     return points[order], labels[order], R_true, t_true
+
+
+# ------------------------------------------------------------------ attitude-aware docking
+#: The docking port's outward axis in the target's body frame. The satellite model is
+#: symmetric under 180 deg turns about its body axes, which map +x onto -x, so no image can
+#: tell the +x face from the -x face: the target carries a port (grapple fixture) on both,
+#: and the chaser docks with the one facing it. Approaching along +-x keeps the solar panels
+#: (spanning body y) out of the corridor.
+PORT_AXES_BODY = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+
+
+def _log_so3(R) -> np.ndarray:
+    """Rotation vector of ``R`` (the inverse of :func:`_expm_so3`)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_rotvec()
+
+
+def angle_between_deg(a, b) -> float:
+    """Angle (deg) between two non-zero vectors."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    c = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def facing_port(R_target, r_chaser, ports_body=PORT_AXES_BODY) -> np.ndarray:
+    """The port axis (LVLH unit vector, outward) of the port facing the chaser at ``r_chaser``:
+    the one of ``R_target @ ports_body`` with the largest component along ``r_chaser``."""
+    axes = np.asarray(ports_body, dtype=float) @ np.asarray(R_target, dtype=float).T
+    return axes[int(np.argmax(axes @ np.asarray(r_chaser, dtype=float)))]
+
+
+def docking_attitude_error_deg(dock_axis, port_axis) -> float:
+    """Attitude error (deg) at docking: the angle between the chaser's docking axis (the
+    direction its docking mechanism points, LVLH) and the port's *inward* axis
+    ``-port_axis``; 0 when the chaser looks straight into the port."""
+    return angle_between_deg(dock_axis, -np.asarray(port_axis, dtype=float))
+
+
+def slew(axis, goal, max_angle: float) -> np.ndarray:
+    """Turn the unit vector ``axis`` toward ``goal`` along the great circle by at most
+    ``max_angle`` rad (the chaser's attitude control: a slew-rate limit)."""
+    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    g = np.asarray(goal, dtype=float) / np.linalg.norm(goal)
+    th = float(np.arccos(np.clip(np.dot(a, g), -1.0, 1.0)))
+    if th <= max_angle or th < 1e-12:
+        return g
+    k = np.cross(a, g)
+    nk = float(np.linalg.norm(k))
+    if nk < 1e-12:  # opposite: any perpendicular axis
+        k = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        nk = float(np.linalg.norm(k))
+    return _expm_so3(k / nk * max_angle) @ a
+
+
+@dataclass
+class AttitudeFilter:
+    """Alpha-beta filter of the target's attitude ``R`` (body -> LVLH) and body rate ``w``
+    (rad/s) from attitude fixes (the pose method's rotation turned into LVLH), on SO(3).
+
+    Each step predicts ``R <- R exp(w dt)``; a fix ``R_m`` is compared with the prediction as
+    the body-frame rotation vector ``e = log(R^T R_m S)``, with ``S`` the model symmetry
+    (``symmetries``, (k, 3, 3)) that makes ``|e|`` smallest — a symmetric model's fix is only
+    defined up to ``S``, and the prediction picks the branch, so the filter does not flip
+    between the equivalent poses. Then ``R <- R exp(alpha e)``, ``w <- w + beta e / dt``.
+    Lock-in: ``lock`` consecutive fixes that agree (after symmetry) within ``gate_deg`` plus
+    the rotation a ``max_rate_deg_s`` tumble makes between them; the rate starts from the
+    first and last of them. Then fixes with ``|e| > gate_deg`` are rejected, and
+    ``max_rejects`` rejections in a row start the lock-in over. The target's inertia is
+    unknown to the chaser, so the rate is modelled as constant between fixes."""
+
+    symmetries: np.ndarray | None = None
+    alpha: float = 0.3
+    beta: float = 0.03
+    lock: int = 4
+    gate_deg: float = 15.0
+    max_rate_deg_s: float = 10.0
+    max_rejects: int = 8
+    R: np.ndarray | None = None
+    w: np.ndarray | None = None
+    rejects: int = 0
+    age: float = 0.0  # s since the last fix the filter took
+
+    def __post_init__(self) -> None:
+        self.syms = np.eye(3)[None] if self.symmetries is None else np.asarray(self.symmetries, float)
+        self._pending: list[np.ndarray] = []
+
+    def _branch(self, R_ref, R_m) -> tuple[np.ndarray, np.ndarray]:
+        """The symmetric copy of ``R_m`` nearest ``R_ref`` and its body-frame residual."""
+        best, best_e = None, None
+        for S in self.syms:
+            e = _log_so3(R_ref.T @ R_m @ S)
+            if best_e is None or np.linalg.norm(e) < np.linalg.norm(best_e):
+                best, best_e = R_m @ S, e
+        return best, best_e
+
+    @property
+    def locked(self) -> bool:
+        return self.R is not None
+
+    def predict(self, dt: float) -> None:
+        self.age += dt
+        if self.R is not None:
+            self.R = self.R @ _expm_so3(self.w * dt)
+
+    def offer(self, R_m, dt: float) -> bool:
+        """Take an attitude fix if it passes the lock-in / gate; returns whether it was used."""
+        R_m = np.asarray(R_m, dtype=float)
+        if self.R is None:
+            if self._pending:
+                Rb, e = self._branch(self._pending[-1], R_m)
+                if np.degrees(np.linalg.norm(e)) > self.gate_deg + self.max_rate_deg_s * dt:
+                    self._pending = []
+                    Rb = R_m
+            else:
+                Rb = R_m
+            self._pending.append(Rb)
+            if len(self._pending) >= self.lock:
+                span = dt * (len(self._pending) - 1)
+                self.R = self._pending[-1].copy()
+                self.w = _log_so3(self._pending[0].T @ self._pending[-1]) / span
+                self._pending = []
+                self.age = 0.0
+            return self.R is not None
+        _, e = self._branch(self.R, R_m)
+        if np.degrees(np.linalg.norm(e)) > self.gate_deg:
+            self.rejects += 1
+            if self.rejects >= self.max_rejects:
+                self.R = self.w = None
+                self.rejects = 0
+                self._pending = [R_m]
+            return False
+        self.rejects = 0
+        self.age = 0.0
+        self.R = self.R @ _expm_so3(self.alpha * e)
+        u, _, vt = np.linalg.svd(self.R)
+        self.R = u @ vt
+        self.w = self.w + self.beta * e / dt
+        return True
+
+    def rate_lvlh(self) -> np.ndarray:
+        """The estimated angular velocity in LVLH axes (rad/s)."""
+        return self.R @ self.w
+
+
+def approach_profile(t_in: float, cfg) -> tuple[float, float, float]:
+    """Distance to the target centre, its rate and acceleration on the final approach after
+    ``t_in`` s: ``approach_speed`` from ``inspection_range``, then an exponential braking onto
+    ``capture_range`` (speed continuous, so the PD does not overshoot into the keep-out sphere)."""
+    v0, lam, rc, r_i = cfg.approach_speed, APPROACH_BRAKING, cfg.capture_range, cfg.inspection_range
+    d1 = rc + v0 / lam
+    t1 = max(0.0, (r_i - d1) / v0)
+    if t_in < t1:
+        return r_i - v0 * t_in, -v0, 0.0
+    e = np.exp(-lam * (t_in - t1))
+    a0 = min(d1, r_i) - rc
+    return rc + a0 * e, -lam * a0 * e, lam * lam * a0 * e
+
+
+def great_circle(u0, g, angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """The unit vector ``angle`` rad from ``u0`` toward ``g`` on their great circle (``g``
+    once past it) and the unit tangent of the motion there (zero once at ``g``)."""
+    u0 = np.asarray(u0, dtype=float) / np.linalg.norm(u0)
+    g = np.asarray(g, dtype=float) / np.linalg.norm(g)
+    th = float(np.arccos(np.clip(np.dot(u0, g), -1.0, 1.0)))
+    if angle >= th or th < 1e-9:
+        return g, np.zeros(3)
+    k = np.cross(u0, g)
+    nk = float(np.linalg.norm(k))
+    if nk < 1e-12:
+        k = np.cross(u0, [1.0, 0.0, 0.0] if abs(u0[0]) < 0.9 else [0.0, 1.0, 0.0])
+        nk = float(np.linalg.norm(k))
+    k /= nk
+    u = _expm_so3(k * angle) @ u0
+    return u, np.cross(k, u)
+
+
+def synchronised_reference(d: float, d_dot: float, d_ddot: float, R, w_lvlh, u_body,
+                           u_body_dot=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reference position, velocity and acceleration (LVLH) of the point at distance ``d``
+    (rate ``d_dot``, acceleration ``d_ddot``) from the target centre along the body-fixed
+    direction ``u_body`` (moving in the body frame at ``u_body_dot``), for a target at
+    attitude ``R`` turning at ``w_lvlh``: the point rotates with the target. The target's
+    angular acceleration is neglected (unknown inertia)."""
+    u = R @ np.asarray(u_body, dtype=float)
+    ub = np.zeros(3) if u_body_dot is None else R @ np.asarray(u_body_dot, dtype=float)
+    w = np.asarray(w_lvlh, dtype=float)
+    du = np.cross(w, u) + ub
+    ddu = np.cross(w, np.cross(w, u)) + 2.0 * np.cross(w, ub)
+    return d * u, d_dot * u + d * du, d_ddot * u + 2.0 * d_dot * du + d * ddu

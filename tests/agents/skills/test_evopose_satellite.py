@@ -8,15 +8,23 @@ from scipy.spatial.transform import Rotation
 
 from agents.skills.evopose_problem import make_intrinsics, project, chromosome_from_pose
 from agents.skills.evopose_scenes import make_model
+from agents.skills.evopose_scenes import rotation_error_deg, symmetry_rotations
 from experiments.kinds._satellite_sim import (
     AlphaBeta,
+    AttitudeFilter,
     TumblingBody,
+    angle_between_deg,
     camera_rotation,
     cw_accel,
     cw_stm,
+    docking_attitude_error_deg,
+    facing_port,
+    great_circle,
     mean_motion,
     phase_reference,
     render_corners,
+    slew,
+    synchronised_reference,
 )
 from experiments.kinds.satellite import Mission, SatelliteConfig, run
 from experiments.runlog import SeedLog
@@ -140,4 +148,141 @@ def test_evopose_in_the_loop_is_deterministic_for_a_seed():
 ])
 def test_bad_satellite_configs_rejected(patch):
     with pytest.raises(ValidationError):
+        SatelliteConfig(**patch)
+
+
+# ------------------------------------------------------------------ attitude-aware docking
+def test_docking_attitude_error_of_a_hand_worked_rotation():
+    # target turned 30 deg about LVLH z: its +x port points along (cos 30, sin 30, 0)
+    R = Rotation.from_euler("z", 30, degrees=True).as_matrix()
+    p = facing_port(R, [5.0, 1.0, 0.0])
+    np.testing.assert_allclose(p, [np.cos(np.radians(30)), 0.5, 0.0], atol=1e-12)
+    # a chaser looking down -x (into the old LVLH axis) is 30 deg off the port axis
+    assert docking_attitude_error_deg([-1.0, 0.0, 0.0], p) == pytest.approx(30.0)
+    assert docking_attitude_error_deg(-p, p) == pytest.approx(0.0, abs=1e-6)
+    # from the other side the -x port faces the chaser; looking along +x is then 30 deg off
+    q = facing_port(R, [-5.0, 0.0, 0.0])
+    np.testing.assert_allclose(q, -p, atol=1e-12)
+    assert docking_attitude_error_deg([1.0, 0.0, 0.0], q) == pytest.approx(30.0)
+    # 90 deg about z: the +x port points along +y; a docking axis tilted 10 deg in the x-y plane
+    R90 = Rotation.from_euler("z", 90, degrees=True).as_matrix()
+    b = [np.sin(np.radians(10)), -np.cos(np.radians(10)), 0.0]
+    assert docking_attitude_error_deg(b, facing_port(R90, [0.0, 5.0, 0.0])) == pytest.approx(10.0)
+
+
+def test_slew_is_rate_limited_and_great_circle_reaches_the_goal():
+    a = slew([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], np.radians(10))
+    assert angle_between_deg(a, [1.0, 0.0, 0.0]) == pytest.approx(10.0)
+    assert angle_between_deg(a, [0.0, 1.0, 0.0]) == pytest.approx(80.0)
+    np.testing.assert_allclose(slew([1.0, 0, 0], [1.0, 0.01, 0], 0.1), _unit([1.0, 0.01, 0]))
+    u, tan = great_circle([1.0, 0, 0], [0, 0, 1.0], np.radians(30))
+    np.testing.assert_allclose(u, [np.cos(np.radians(30)), 0, np.sin(np.radians(30))], atol=1e-12)
+    assert np.dot(u, tan) == pytest.approx(0.0, abs=1e-12) and tan[2] > 0
+    u, tan = great_circle([1.0, 0, 0], [0, 0, 1.0], np.radians(100))
+    np.testing.assert_allclose(u, [0, 0, 1.0]) and np.testing.assert_allclose(tan, 0.0)
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v)
+
+
+def test_synchronised_reference_matches_finite_differences():
+    w_b = np.array([0.01, -0.02, 0.015])  # a spherical top: the body rate stays constant
+    body = TumblingBody([700.0, 700.0, 700.0], w_b, Rotation.from_euler("xyz", [0.3, -0.2, 1.0]).as_matrix())
+    u_b = _unit([1.0, 0.2, -0.1])
+
+    def at(t):
+        b = TumblingBody(body.J, w_b, body.R)
+        for _ in range(int(round(t / 0.01))):
+            b.step(0.01)
+        d, dd, ddd = 10.0 - 0.1 * t + 0.01 * t * t, -0.1 + 0.02 * t, 0.02
+        return synchronised_reference(d, dd, ddd, b.R, b.R @ w_b, u_b)
+
+    r0, v0, a0 = at(1.0)
+    rp, vp, _ = at(1.1)
+    rm, vm, _ = at(0.9)
+    np.testing.assert_allclose((rp - rm) / 0.2, v0, atol=5e-6)
+    np.testing.assert_allclose((vp - vm) / 0.2, a0, atol=5e-6)
+
+
+def test_attitude_filter_follows_a_tumble_through_symmetric_fixes():
+    model = make_model("satellite")
+    syms = symmetry_rotations(model.points)
+    assert len(syms) == 4  # 180 deg about each body axis: +x and -x faces look alike
+    body = TumblingBody([900.0, 600.0, 1000.0], np.radians([0.6, -0.5, 0.5]), np.eye(3))
+    f = AttitudeFilter(symmetries=syms)
+    rng = np.random.default_rng(3)
+    for _ in range(150):
+        f.predict(2.0)
+        noisy = body.R @ Rotation.from_rotvec(rng.standard_normal(3) * np.radians(0.3)).as_matrix()
+        f.offer(noisy @ syms[rng.integers(len(syms))], 2.0)  # each fix on a random symmetric branch
+        body.step(2.0)
+    f.predict(2.0)
+    assert f.locked and f.age <= 2.0
+    assert rotation_error_deg(f.R, body.R, syms) < 1.0
+    np.testing.assert_allclose(np.degrees(np.linalg.norm(f.rate_lvlh())),
+                               np.degrees(np.linalg.norm(body.R @ body.w)), rtol=0.1)
+
+
+def _gt_config(guidance, **mission):
+    return SatelliteConfig(methods=["ground_truth"], mission={"dt": 2.0, "guidance": guidance, **mission})
+
+
+def test_perfect_pose_attitude_guidance_docks_and_position_only_misses_the_port():
+    att = run(_gt_config("attitude"), 0, SeedLog(None, 0))["ground_truth"]
+    pos = run(_gt_config("position"), 0, SeedLog(None, 0))["ground_truth"]
+    m = _gt_config("attitude").mission
+    assert att["docked"] and att["contact"] and att["dock_failure"] == "" and not att["collision"]
+    assert att["attitude_error_deg"] <= m.attitude_tolerance_deg
+    assert att["contact_position_error_m"] <= m.capture_tolerance and att["contact_speed_m_s"] <= m.capture_speed
+    # the tumbling target's port is nowhere near the LVLH axis the old guidance flies down
+    assert pos["contact"] and not pos["docked"]
+    assert pos["attitude_error_deg"] > m.attitude_tolerance_deg and "attitude" in pos["dock_failure"]
+    assert pos["port_estimate_error_deg"] is None and att["port_estimate_error_deg"] < 1.0
+    assert {"docked", "attitude_error_deg", "contact_position_error_m", "contact_lateral_m",
+            "contact_range_error_m", "contact_speed_m_s", "position_estimate_error_m", "guidance",
+            "duration_s"} <= set(att)
+
+
+def test_attitude_guidance_phases_and_the_near_camera():
+    log = SeedLog(None, 1)
+    out = run(_gt_config("attitude"), 1, log)["ground_truth"]
+    phases = [r["phase"] for r in log.records]
+    assert phases.index("inspection") < phases.index("alignment") < phases.index("final_approach")
+    assert phases[-1] == "captured" and out["final_phase"] == "captured"
+    assert log.records[0]["camera"] == "far" and log.records[-1]["camera"] == "near"
+    # the docking axis turns into the port during the final approach
+    final = [r for r in log.records if r["phase"] == "final_approach"]
+    assert final[-1]["dock_axis_err_deg"] < 1.0
+
+
+def test_a_tight_attitude_tolerance_fails_the_contact_on_attitude_only():
+    out = run(_gt_config("attitude", attitude_tolerance_deg=0.01), 0, SeedLog(None, 0))["ground_truth"]
+    assert out["contact"] and not out["docked"]
+    assert out["dock_failure"] == "attitude"
+
+
+def test_ground_truth_missions_are_deterministic_for_a_seed():
+    cfg = _gt_config("attitude", max_time_s=400.0)
+    a, b = SeedLog(None, 2), SeedLog(None, 2)
+    run(cfg, 2, a)
+    run(cfg, 2, b)
+    strip = lambda recs: [{k: v for k, v in r.items() if not k.startswith("wall")} for r in recs]  # noqa: E731
+    assert strip(a.records) == strip(b.records) and len(a.records) == 200
+
+
+@pytest.mark.parametrize("patch, key", [
+    ({"mission": {"attitude_tolerance_deg": 0.0}}, "mission.attitude_tolerance_deg"),
+    ({"mission": {"attitude_tolerance_deg": 120.0}}, "mission.attitude_tolerance_deg"),
+    ({"mission": {"guidance": "vision"}}, "mission.guidance"),
+    ({"mission": {"align_rate_deg_s": -1.0}}, "mission.align_rate_deg_s"),
+    ({"chaser": {"slew_rate_deg_s": 0.0}}, "chaser.slew_rate_deg_s"),
+    ({"chaser": {"dock_bandwidth": 2.0}}, "chaser.dock_bandwidth"),
+    ({"camera": {"near_focal_px": -300.0}}, "camera.near_focal_px"),
+    ({"camera": {"near_range_m": -1.0}}, "camera.near_range_m"),
+    ({"methods": ["ground_truth", "oracle"]}, "methods"),
+])
+def test_bad_docking_values_rejected_naming_the_key(patch, key):
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         SatelliteConfig(**patch)
