@@ -27,15 +27,34 @@ cloud online:
    of the seed's Fig. 20.
 5. **Refinement**: point-to-plane ICP (trimmed: correspondences within a shrinking radius,
    scipy cKDTree) against the scene.
-6. **Verification**: each refined pose is scored by the fraction of model points that face the
-   viewpoint and have a scene point within ``verify_distance * diameter`` whose normal agrees
-   within 30 degrees. Near-symmetric parts are often found upside down or turned 180 degrees
-   (a flip about a principal axis almost fits); every top hypothesis is therefore also tried
-   flipped by 180 degrees about each principal axis of the model, refined, verified, and the
-   best-supported variant kept. The returned score is this verification score in [0, 1]
-   times ``(cluster votes / best cluster votes) ** vote_weight``: support alone prefers a
-   part laid over a larger part's faces (an L on a block), the votes alone prefer large planar
-   patches; their product ranks the true pose first more often than either.
+6. **Screening**: a partly visible target's cluster often ranks far down by votes (16th-56th
+   on the benchmark's misses), below those of larger, fully visible parts. The best
+   ``n_screen`` clusters by votes each get ``screen_icp`` ICP iterations on the voting cloud
+   and a verification on it; the ``n_refine`` best-verified go on to refinement.
+7. **Verification**: a pose is scored per model point that faces the viewpoint: *supported*
+   (a scene point within ``verify_distance * diameter`` whose normal agrees within 30
+   degrees), *occluded* (the scene point on its camera ray lies in front: counts neither way)
+   or *unexplained*; unexplained points whose ray scene point lies behind are also
+   *violations* (the camera saw through the model). Support alone, with occlusions excused,
+   prefers a part laid into a larger, fully visible part (an L into a block): two more
+   terms catch that. *Edge probes* are points in a supported point's tangent plane just past
+   the model's crease or rim (``probe_radius * diameter`` away, no model surface within 2.5
+   tolerances; precomputed at ``fit``): a probe that meets scene surface with the same normal
+   says the surface goes on where the model ends. *Segment overrun*: the scene is cut into
+   smooth segments (neighbours within 0.8 sampling steps, normals within 20 degrees), and the
+   scene points of segments that the pose rests on (at least 5 supported points) but that lie
+   over 2 tolerances from the posed model count against it. The score is
+   ``(supported - unexplained_weight * unexplained - violations - edge_weight * probe hits -
+   segment_weight * overrun) / model points``; ``unexplained_weight = edge_weight =
+   segment_weight = n_screen = 0`` is the earlier verification (support minus violations).
+   Near-symmetric parts are often found upside down or turned 180 degrees (a flip about a
+   principal axis almost fits); every top hypothesis is therefore also tried flipped by 180
+   degrees about each principal axis of the model, refined, verified, and the best variant
+   kept. The returned score is this verification score (at most 1; negative for a poorly
+   explained pose) times ``(cluster votes / best cluster votes) ** vote_weight`` when
+   positive: support alone prefers a part laid over a larger part's faces, the votes alone
+   prefer large planar patches; their product ranks the true pose first more often than
+   either.
 
 Choices where the seed is silent (and why):
 
@@ -102,6 +121,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
@@ -216,6 +237,8 @@ class _Model:
     dense_normals: np.ndarray
     centroid: np.ndarray
     axes: np.ndarray          # principal axes (3, 3), columns
+    dense_tree: cKDTree       # of ``dense`` (the segment-extent test of _verify)
+    probes: tuple             # per cloud ("coarse" = points, "dense"): edge probes and hosts
 
 
 class PPFMatcher:
@@ -231,7 +254,10 @@ class PPFMatcher:
                  n_refine: int = 8, icp_iterations: int = 12, verify_distance: float = 0.04,
                  check_flips: bool = True, bucket_cap: int | None = 48,
                  vote_weight: float = 0.5,
-                 max_votes_per_block: int = 500_000) -> None:
+                 max_votes_per_block: int = 500_000, n_screen: int = 24,
+                 screen_icp: int = 3, unexplained_weight: float = 2.0,
+                 edge_weight: float = 3.0, segment_weight: float = 1.0,
+                 probe_radius: float = 0.15) -> None:
         for name, val in (("sampling_step", sampling_step), ("distance_step", distance_step)):
             if not 0 < val < 1:
                 raise ValueError(f"{name} must be in (0, 1) (a fraction of the model diameter), "
@@ -260,6 +286,20 @@ class PPFMatcher:
             raise ValueError(f"vote_weight must be >= 0, got {vote_weight}")
         self.vote_weight = float(vote_weight)
         self.max_votes_per_block = int(max_votes_per_block)
+        for name, val in (("unexplained_weight", unexplained_weight),
+                          ("edge_weight", edge_weight), ("segment_weight", segment_weight)):
+            if val < 0:
+                raise ValueError(f"{name} must be >= 0, got {val}")
+        if not 0 < probe_radius < 1:
+            raise ValueError(f"probe_radius must be in (0, 1) (a fraction of the model "
+                             f"diameter), got {probe_radius}")
+        self.n_screen = int(n_screen)
+        self.screen_icp = int(screen_icp)
+        self.unexplained_weight = float(unexplained_weight)
+        self.edge_weight = float(edge_weight)
+        self.segment_weight = float(segment_weight)
+        self.probe_radius = float(probe_radius)
+        self._segment_cache: tuple | None = None
         self.diameter: float | None = None
         self._m: _Model | None = None
 
@@ -345,9 +385,32 @@ class PPFMatcher:
         table = self._key_table(keys)
         c = pd.mean(axis=0)
         _, _, vt = np.linalg.svd(pd - c, full_matrices=False)
+        dense_tree = cKDTree(pd)
+        probes = (self._edge_probes(ps, ns, dense_tree), self._edge_probes(pd, nd, dense_tree))
         self._m = _Model(ps, ns, keys, i, alpha, code, table, int(q[:, 0].max()), pd, nd, c,
-                         vt.T)
+                         vt.T, dense_tree, probes)
         return self
+
+    def _edge_probes(self, p: np.ndarray, n: np.ndarray, dense_tree: cKDTree
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Points where the model's surface ends: for each model point, 8 points at
+        ``probe_radius * diameter`` in its tangent plane, kept where no model surface lies within
+        2.5 verification tolerances (past a crease or the rim of a face). Returned as
+        ``(probes (K, 3), host index (K,))``."""
+        tol = self.verify_distance * self.diameter
+        a = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
+                     np.array([[0.0, 1.0, 0.0]]))
+        u = np.cross(n, a)
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        v = np.cross(n, u)
+        ang = np.arange(8) * (np.pi / 4)
+        r = self.probe_radius * self.diameter
+        q = (p[:, None] + r * (np.cos(ang)[None, :, None] * u[:, None]
+                               + np.sin(ang)[None, :, None] * v[:, None])).reshape(-1, 3)
+        host = np.repeat(np.arange(len(p)), 8)
+        d, _ = dense_tree.query(q)
+        keep = d > 2.5 * tol
+        return q[keep], host[keep]
 
     def _key_space(self) -> int:
         """Number of packed keys a scene pair within one diameter can have."""
@@ -415,13 +478,26 @@ class PPFMatcher:
         poses, votes = self._vote(ss, ssn)
         if len(poses) == 0:
             return []
-        clusters = self._cluster(poses, votes, keep=max(1, self.n_refine))
+        clusters = self._cluster(poses, votes, keep=max(1, self.n_refine, self.n_screen))
         view = np.asarray(viewpoint, float)
         tree = cKDTree(sd)
         vs = sd - view
         rng_s = np.linalg.norm(vs, axis=1)
         # angular tolerance of the ray test: half the sub-sampling step at the median range
         rays = (cKDTree(vs / rng_s[:, None]), rng_s, 0.75 * step / float(np.median(rng_s)))
+        self._segment_cache = self._segments(sd, sdn, tree)
+        if len(clusters) > self.n_refine:
+            # screening: a short ICP of each cluster pose on the voting cloud, verified on it;
+            # the best-verified n_refine clusters go on (a partly visible target's cluster
+            # often ranks far down by votes, below those of larger, fully visible parts)
+            cand = np.stack([T for T, _ in clusters])
+            if self.screen_icp > 0:
+                cand = self._icp(cand, m.points, m.normals, sd, sdn, tree, view,
+                                 self.screen_icp)
+            sc = np.array([self._verify(V, sd, sdn, tree, view, rays, coarse=True)
+                           for V in cand])
+            keep = np.sort(np.argsort(-sc, kind="stable")[: self.n_refine])
+            clusters = [clusters[i] for i in keep]
         results: list[tuple[np.ndarray, float]] = []
         top_votes = clusters[0][1]
         # coarse ICP on the voting cloud for every variant of every cluster (one batch), then
@@ -440,7 +516,11 @@ class PPFMatcher:
                          self.icp_iterations)
         for R, (_, votes) in zip(fine, heads):
             support = self._verify(R, sd, sdn, tree, view, rays)
-            results.append((R, support * (votes / top_votes) ** self.vote_weight))
+            # the vote factor only scales positive scores (a factor < 1 would raise a
+            # negative one)
+            results.append((R, support * (votes / top_votes) ** self.vote_weight
+                            if support > 0 else support))
+        self._segment_cache = None
         results.sort(key=lambda r: -r[1])
         # drop near-duplicates after refinement
         kept: list[tuple[np.ndarray, float]] = []
@@ -711,22 +791,50 @@ class PPFMatcher:
             active[av[sel][np.linalg.norm(x, axis=1) < 1e-7]] = False
         return T[0] if single else T
 
+    def _segments(self, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Smooth surface segments of the scene cloud: connected components of the graph
+        joining points within 1.6 sub-sampling steps whose normals agree within 20 degrees.
+        Returned as ``(label per point, point indices sorted by label, segment starts)``."""
+        pr = tree.query_pairs(0.8 * self.sampling_step * self.diameter, output_type="ndarray")
+        ok = (np.einsum("ij,ij->i", sdn[pr[:, 0]], sdn[pr[:, 1]])
+              > np.cos(np.deg2rad(20)))
+        pr = pr[ok]
+        g = coo_matrix((np.ones(len(pr), dtype=np.int8), (pr[:, 0], pr[:, 1])),
+                       shape=(len(sd), len(sd)))
+        _, lab = connected_components(g, directed=False)
+        order = np.argsort(lab, kind="stable")
+        starts = np.r_[0, np.cumsum(np.bincount(lab))]
+        return lab, order, starts
+
     def _verify(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree,
-                view: np.ndarray, rays: tuple[cKDTree, np.ndarray, float]) -> float:
-        """Support minus free-space violations, per model point, under pose ``T``.
+                view: np.ndarray, rays: tuple[cKDTree, np.ndarray, float],
+                coarse: bool = False) -> float:
+        """Occlusion-aware score of pose ``T``, per model point (see the module docstring).
 
         A model point that faces the viewpoint is *supported* when a scene point lies within
-        ``verify_distance * diameter`` with a normal within 30 degrees. It *violates* when the
-        scene point seen along (nearly) the same ray lies farther than that tolerance behind
-        it: the camera saw through the place where the model would be. Points hidden behind a
-        nearer scene point (occlusion) count neither way.
+        ``verify_distance * diameter`` with a normal within 30 degrees; *occluded* when the
+        scene point seen along (nearly) the same ray lies nearer than that tolerance in front
+        of it (it counts neither way); *unexplained* otherwise, and it *violates* when that
+        scene point lies behind it (the camera saw through the place where the model would
+        be). Two tests catch a model laid over a larger part's faces, which support alone
+        prefers: *edge* probes (points in the tangent plane just past a supported point's
+        crease or rim, see ``_edge_probes``) that find the scene surface going on with the
+        same normal, and *segment overrun*: scene points of the smooth surface segments the
+        pose rests on (with at least 5 supported points) that lie farther than 2 tolerances
+        from the posed model. The score is ``(supported - unexplained_weight * unexplained
+        - violations - edge_weight * edge hits - segment_weight * overrun) / model points``.
+        ``coarse`` scores the voting cloud instead of the dense one (the screening pass).
         """
         m = self._m
         tol = self.verify_distance * self.diameter
-        p = m.dense @ T[:3, :3].T + T[:3, 3]
-        n = m.dense_normals @ T[:3, :3].T
+        mp, mn = (m.points, m.normals) if coarse else (m.dense, m.dense_normals)
+        probes, host = m.probes[0] if coarse else m.probes[1]
+        p = mp @ T[:3, :3].T + T[:3, 3]
+        n = mn @ T[:3, :3].T
         facing = np.einsum("ij,ij->i", n, view - p) > 0
-        p, n = p[facing], n[facing]
+        fi = np.flatnonzero(facing)
+        p, n = p[fi], n[fi]
         if len(p) == 0:
             return 0.0
         d, idx = tree.query(p, distance_upper_bound=tol)
@@ -738,10 +846,37 @@ class PPFMatcher:
         r = np.linalg.norm(v, axis=1)
         dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang)
         seen = np.isfinite(dd)
-        violate = np.zeros(len(p), dtype=bool)
-        violate[seen] = ranges[di[seen]] > r[seen] + 2 * tol
-        violate &= ~support
-        return float(support.sum() - violate.sum()) / len(m.dense)
+        behind = np.zeros(len(p), dtype=bool)
+        front = np.zeros(len(p), dtype=bool)
+        behind[seen] = ranges[di[seen]] > r[seen] + 2 * tol
+        front[seen] = ranges[di[seen]] < r[seen] - 2 * tol
+        violate = behind & ~support
+        unexplained = ~support & ~front
+        score = (support.sum() - self.unexplained_weight * unexplained.sum() - violate.sum())
+        if self.edge_weight > 0 and len(probes):
+            sup_m = np.zeros(len(mp), dtype=bool)
+            sup_m[fi[support]] = True
+            hs = sup_m[host]
+            if hs.any():
+                q = probes[hs] @ T[:3, :3].T + T[:3, 3]
+                hn = mn[host[hs]] @ T[:3, :3].T
+                dq, iq = tree.query(q, distance_upper_bound=tol)
+                okq = np.isfinite(dq)
+                hits = np.einsum("ij,ij->i", hn[okq], sdn[iq[okq]]) > np.cos(np.deg2rad(25))
+                score -= self.edge_weight * hits.sum()
+        if self.segment_weight > 0 and self._segment_cache is not None and support.any():
+            lab, order, starts = self._segment_cache
+            seg, cnt = np.unique(lab[idx[support]], return_counts=True)
+            seg = seg[cnt >= 5]
+            over = 0.0
+            for g in seg:
+                mem = order[starts[g]:starts[g + 1]]
+                stride = max(1, len(mem) // 400)      # a large segment (the floor) thinned
+                q = (sd[mem[::stride]] - T[:3, 3]) @ T[:3, :3]
+                dq, _ = m.dense_tree.query(q, distance_upper_bound=2 * tol)
+                over += stride * float(np.count_nonzero(~np.isfinite(dq)))
+            score -= self.segment_weight * over
+        return float(score) / len(mp)
 
     def _close(self, A: np.ndarray, B: np.ndarray) -> bool:
         dt = np.linalg.norm(A[:3, 3] - B[:3, 3])

@@ -142,6 +142,55 @@ def test_verification_tells_a_near_symmetric_part_from_its_180_degree_flip():
         matcher._verify(flip, sd, sdn, tree, np.zeros(3), rays)
 
 
+# the settings of the matcher before the occlusion-aware verification and the screening pass
+_PLAIN_VERIFY = dict(n_screen=0, unexplained_weight=0.0, edge_weight=0.0, segment_weight=0.0)
+
+
+def test_a_half_hidden_part_is_found_that_plain_support_lays_over_a_block():
+    """An L-bracket 52 % visible beside a block and two cubes: plain support (fraction of the
+    model near scene points, occlusions excused) prefers an L laid into the fully visible block
+    and cubes, whose cluster also out-votes the L's; the screening pass and the edge, segment
+    and unexplained terms of the verification find the L."""
+    rng = np.random.default_rng(16)
+    sc = synthetic_bin_scene(["lbracket", "block", "cube", "cube"], rng)
+    assert 0.4 < sc.visibility[0] < 0.6
+    pts = deproject(sc.depth, sc.K)
+    world = pts @ sc.cam_to_world[:3, :3].T + sc.cam_to_world[:3, 3]
+    pts = voxel_downsample(pts[world[:, 2] > 0.004], 0.002)
+    pts, _ = remove_statistical_outliers(pts, 16, 2.0)
+    nrm = estimate_normals(pts, 16)
+    mesh, p, n = _model("lbracket")
+    errs = []
+    for kw in (_PLAIN_VERIFY, {}):
+        res = PPFMatcher(0.05, 0.05, 30, **kw).fit(p, n).match(pts, nrm, top_k=1)
+        errs.append(add_error(res[0][0], sc.poses_cam[0], p) / mesh.diameter)
+    assert errs[0] > 0.5            # the plain verification lays the L elsewhere
+    assert errs[1] < 0.1            # the new one finds it
+
+
+def test_edge_probes_lie_off_the_model_surface_next_to_rims():
+    mesh, p, n = _model("cube")
+    m = PPFMatcher(0.05, 0.05, 30).fit(p, n)
+    tol = m.verify_distance * m.diameter
+    for (q, host), cloud in zip(m._m.probes, (m._m.points, m._m.dense)):
+        assert len(q) > 0
+        d, _ = m._m.dense_tree.query(q)
+        assert np.all(d > 2.5 * tol)
+        # a cube's probes start near its edges: hosts lie within a probe radius of two faces
+        h = cloud[host]
+        near = (np.abs(np.abs(h) - 0.02) < m.probe_radius * m.diameter).sum(axis=1)
+        assert np.all(near >= 2)
+        # and no face centre hosts one
+        assert not np.any((np.abs(h) < 0.005).sum(axis=1) >= 2)
+
+
+def test_new_verification_weights_are_validated():
+    with pytest.raises(ValueError, match="edge_weight"):
+        PPFMatcher(edge_weight=-1)
+    with pytest.raises(ValueError, match="probe_radius"):
+        PPFMatcher(probe_radius=0)
+
+
 def test_too_few_points_for_a_feature_are_rejected():
     m = PPFMatcher()
     with pytest.raises(ValueError, match="at least 2"):
