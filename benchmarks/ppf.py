@@ -32,7 +32,10 @@ model and matching time per scene for both, and their ratios.
 
 Matching time is wall time of ``match`` (ours: voting, clustering, ICP and verification; OpenCV:
 ``match`` plus its ICP), training excluded. Usage:
-``python benchmarks/ppf.py [--quick] [--scenes N] [--dense N] [--step S]``.
+``python benchmarks/ppf.py [--quick] [--scenes N] [--dense N] [--step S] [--reuse-opencv]``.
+``--reuse-opencv`` runs only robosphere and carries OpenCV's figures over from the results file
+it overwrites (the scenes, models and OpenCV settings are the same, so OpenCV's poses are;
+its times are those of the earlier run); the file records it under ``opencv_reused_from``.
 """
 
 from __future__ import annotations
@@ -152,10 +155,13 @@ def run_ours(model_p, model_n, scenes, step):
     m = PPFMatcher(step, step, 30).fit(model_p, model_n)
     train = time.perf_counter() - t0
     out = []
+    cpu = []
     for pts, nrm in scenes:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = m.match(pts, nrm, top_k=1)
         out.append((res[0][0] if res else None, time.perf_counter() - t0))
+        cpu.append(time.process_time() - c0)
+    run_ours.cpu_s = cpu          # CPU time per scene of the last call (a loaded machine)
     return train, out
 
 
@@ -190,6 +196,7 @@ def dense_row(n_scenes: int, step: float, have_cv: bool) -> dict:
                     else float("inf") for (T, _), (_, g, _) in zip(res, items)]
             ok = [e < 0.1 * diam for e in errs]
             row[name] = {"train_s": train, "match_s": [t for _, t in res],
+                         **({"match_cpu_s": run_ours.cpu_s} if name == "robosphere" else {}),
                          "error_mm": [e * 1000 if np.isfinite(e) else None for e in errs],
                          "recalled": ok}
             print(f"dense {tgt:6s} {name:10s} train {train:7.2f} s  match "
@@ -205,6 +212,9 @@ def dense_row(n_scenes: int, step: float, have_cv: bool) -> dict:
         summary[name] = {"recall": float(np.mean(rec)),
                          "recall_visible_25": float(np.mean(v)) if v else None,
                          "median_match_s": float(np.median(t)), "max_match_s": float(np.max(t)),
+                         **({"median_match_cpu_s": float(np.median(
+                             [x for r in rows.values() for x in r[name]["match_cpu_s"]]))}
+                            if name == "robosphere" else {}),
                          "mean_train_s": float(np.mean([r[name]["train_s"]
                                                         for r in rows.values()]))}
     pts = [p for r in rows.values() for p in r["points"]]
@@ -221,7 +231,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--dense", type=int, default=None,
                     help="dense scenes (floor kept, ~50 000 points); 0 skips the row")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "ppf.json"))
+    ap.add_argument("--reuse-opencv", action="store_true",
+                    help="run only robosphere; keep OpenCV's figures from the --out file")
     args = ap.parse_args(argv)
+    prev = json.loads(Path(args.out).read_text()) if args.reuse_opencv else None
     step = args.step if args.step is not None else (0.10 if args.quick else 0.05)
     n_scenes = args.scenes if args.scenes is not None else (2 if args.quick else 5)
     try:
@@ -231,6 +244,8 @@ def main(argv=None) -> dict:
         cv_version = cv2.__version__
     except ImportError:
         have_cv, cv_version = False, None
+    if prev is not None:
+        have_cv, cv_version = False, prev.get("opencv_version")
     shapes = list(SHAPES) + list(ASYMMETRIC)
     rng = np.random.default_rng(2024)
     rows = {}
@@ -255,6 +270,7 @@ def main(argv=None) -> dict:
             errs = [error(shape, T, g, mp) for (T, _), g in zip(res, gts)]
             ok = [e < 0.1 * mesh.diameter for e in errs]
             row[name] = {"train_s": train, "match_s": [t for _, t in res],
+                         **({"match_cpu_s": run_ours.cpu_s} if name == "robosphere" else {}),
                          "error_mm": [e * 1000 if np.isfinite(e) else None for e in errs],
                          "recalled": ok}
             print(f"{shape:10s} {name:10s} train {train:7.2f} s  match "
@@ -283,6 +299,9 @@ def main(argv=None) -> dict:
         s["recall_by_shape"] = {sh: float(np.mean(r[name]["recalled"])) for sh, r in rows.items()}
         t = [x for r in rows.values() for x in r[name]["match_s"]]
         s["median_match_s"] = float(np.median(t))
+        if name == "robosphere":
+            s["median_match_cpu_s"] = float(np.median([x for r in rows.values()
+                                                       for x in r[name]["match_cpu_s"]]))
         s["max_match_s"] = float(np.max(t))
         v = [ok for r in rows.values() for ok, vi in zip(r[name]["recalled"], r["visibility"])
              if vi >= 0.25]
@@ -290,19 +309,34 @@ def main(argv=None) -> dict:
         summary[name] = s
     n_dense = args.dense if args.dense is not None else (2 if args.quick else 6)
     dense = dense_row(n_dense, step, have_cv) if n_dense > 0 else None
+    if prev is not None:
+        # OpenCV's figures from the earlier run on the same scenes (see the docstring)
+        summary["opencv"] = prev["summary"]["opencv"]
+        for sh, r in rows.items():
+            r["opencv"] = prev["per_shape"][sh]["opencv"]
+        if dense is not None and prev.get("dense"):
+            dense["summary"]["opencv"] = prev["dense"]["summary"]["opencv"]
+            dense["opencv_config"] = prev["dense"]["opencv_config"]
+            for tgt, r in dense["per_target"].items():
+                r["opencv"] = prev["dense"]["per_target"][tgt]["opencv"]
     ratios = {}
-    if have_cv:
+    if "opencv" in summary:
         a, b = summary["robosphere"], summary["opencv"]
         ratios = {
             "recall_robosphere_minus_opencv": a["recall"] - b["recall"],
             "train_time_opencv_over_robosphere": b["mean_train_s"] / a["mean_train_s"],
             "match_time_opencv_over_robosphere": b["mean_match_s"] / a["mean_match_s"],
         }
-    result = {"benchmark": "ppf", "step": step, "scenes_per_shape": n_scenes,
+    import datetime
+
+    result = {"benchmark": "ppf", "date": datetime.date.today().isoformat(), "step": step, "scenes_per_shape": n_scenes,
               "angle_bins": 30, "shapes": shapes, "opencv_version": cv_version,
               "machine": {"platform": platform.platform(), "machine": platform.machine(),
                           "python": platform.python_version()},
               "summary": summary, "ratios": ratios, "per_shape": rows, "dense": dense}
+    if prev is not None:
+        result["opencv_reused_from"] = {"date": prev.get("date"), "machine": prev["machine"],
+                                        "note": "OpenCV not rerun (--reuse-opencv)"}
     print("\nsummary:")
     for name, s in summary.items():
         print(f"  {name:10s} recall {s['recall']:.2f} (visible >= 50 %: "
