@@ -1,8 +1,8 @@
 """One capability model for every robot of a team: locomotion, sensing, payload, skills.
 
-A :class:`Capabilities` record is plain data (issue 9): how a robot moves (``Locomotion``:
+A :class:`Capabilities` record is plain data: how a robot moves (``Locomotion``:
 speed, energy per metre, the terrain it can cross, and its speed and energy per metre on rough
-ground, measured for an evolved walker on a heightfield — issue 13), what it senses (``Sensing``: range and
+ground, measured for an evolved walker on a heightfield), what it senses (``Sensing``: range and
 footprint), what it carries (payload) and which skills it has, each skill with the figures
 *measured* by that skill's own experiment (:class:`agents.skill_registry.SkillFigure`, read from
 a run directory or the bundled figures file, never typed in). Wheeled robots, picking arms and
@@ -16,7 +16,7 @@ The negotiation layer reads a record through :meth:`Capabilities.to_robot`, the 
 - ``Robot.speed`` = locomotion speed (m/s); ``Robot.power`` = energy_per_m * speed (W), so
   the energy of a part is energy_per_m * distance while moving (the utility's power * time);
 - ``Robot.rough_speed`` = the rough-terrain speed (m/s; None, the same as ``speed``, when not
-  given); the negotiator prices a part's rough path and sweep at it (issue 13). Energy stays
+  given); the negotiator prices a part's rough path and sweep at it. Energy stays
   power * time, so on rough ground it implies ``power / rough_speed`` J/m; the measured
   ``rough_energy_per_m`` is kept in the record for reports;
 - ``Robot.sensor_width`` = footprint (m); a footprint of 0 means no footprint sensor

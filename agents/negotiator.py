@@ -31,7 +31,7 @@ protocol (:mod:`negotiation.protocol`), bilateral or multilateral:
   agreement.
 - ``observe(offer, sender)`` — records the sender's claim (its own part in that offer).
 
-**With a public horizon** (``task.horizon_s = H``; issue 12 — every bundled config and mission
+**With a public horizon** (``task.horizon_s = H`` — every bundled config and mission
 has one) the negotiator follows a *clock* instead, Rubinstein's δ read as the cost of delay:
 
 - its k-th claim is the best part it finishes within ``h_k = H·δ^k`` (and its battery and the

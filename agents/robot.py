@@ -11,19 +11,19 @@ Choices where the seed and issue are silent:
 - ``cost_per_s`` (value units per second) is an optional operating cost, so that utility =
   discounted reward - ``cost_per_s`` * time (:mod:`agents.utility`). It defaults to 0: time is
   priced by the decline of the task's value over its public horizon, and a positive cost
-  prices out every robot whose coverage rate times the value per m² is below it (issue 12).
+  prices out every robot whose coverage rate times the value per m² is below it.
   Robots of one team share value units.
 - Missing ``battery`` / ``payload`` mean "no limit" (``inf``).
 - Skills are free-form lower-case names (e.g. ``"fly"`` lets a robot reach relay points above
   the ground; ``"camera"``); a task part that needs a skill the robot lacks is unacceptable.
-- Measured skills (issue 9): ``figures`` holds a :class:`agents.skill_registry.SkillFigure`
+- Measured skills: ``figures`` holds a :class:`agents.skill_registry.SkillFigure`
   (success rate, time per use) per measured skill; their names join ``skills``. A part that
   uses a skill ``n`` times costs ``n * time_per_use / success_rate`` extra seconds (expected
   retries). A skill named in ``skills`` without a figure is free and certain (as before).
   ``has_footprint = False`` marks a robot without a footprint sensor (a picking arm): parts
   with area to sweep are unacceptable to it. Terrain is a skill name ``"terrain:<kind>"``.
   Build robots from :class:`agents.capabilities.Capabilities` rather than by hand.
-- Coverage lanes (issue 12): ``turn_rate`` (rad/s, top yaw rate) and ``lane_overlap`` (the
+- Coverage lanes: ``turn_rate`` (rad/s, top yaw rate) and ``lane_overlap`` (the
   fraction of the swath a lane keeps: lanes at most ``lane_overlap · sensor_width`` m apart,
   in (0, 1]) say how the robot's executor drives boustrophedon lanes, so that a part that
   states its extent across the lanes (``PartStats.lane_extent_m``) is priced with its lane

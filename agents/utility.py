@@ -10,7 +10,7 @@ into time, energy and utility with its private capabilities (``agents.robot.Robo
 
 (the issue's coverage time = travel time + area / (speed * sensor width)).
 
-**Rough terrain (issue 13).** A part may state the share of its path and sweep that lies on
+**Rough terrain.** A part may state the share of its path and sweep that lies on
 rough ground (``PartStats.rough_path_m``, ``rough_sweep_m2``; public geometry). It is priced at
 the robot's private rough speed ``v_r = Robot.speed_rough`` (its measured rough-terrain speed,
 or ``speed`` when it has none), with the plain swath model of :func:`sweep_time`:
@@ -21,7 +21,7 @@ and energy stays ``power * time`` (so rough ground costs ``power / v_r`` J/m). W
 robot may go there at all is the task's ``requires["terrain:rough"]``; a rough sweep needs a
 footprint sensor like a flat one.
 
-**Coverage lanes (issue 12).** When the part states its extent across its lanes
+**Coverage lanes.** When the part states its extent across its lanes
 (``PartStats.lane_extent_m`` = ``E`` m, public geometry: lanes run along the part's longer
 side), the sweep is priced the way the mission executor
 (:func:`envs.task_world.executors.boustrophedon`) drives it, with the robot's private swath
@@ -42,7 +42,7 @@ o)``, the ceiling adding up to one lane. Not priced: the slow-down near every wa
 around obstacles inside the part, and the executor's mop-up of cells missed at lane ends.
 Without ``lane_extent_m`` (or with ``E = 0``) the plain swath formula above applies.
 
-**Time-discounted value (issue 12).** With a public mission *horizon* ``H`` (s, part of the
+**Time-discounted value.** With a public mission *horizon* ``H`` (s, part of the
 task's public data), a unit of work is worth ``value · max(0, 1 − t/H)`` where ``t`` is when
 this robot finishes it — a linear decline over the mission horizon, the time-discounted
 reward device of multi-robot allocation (CBBA scores bundles with ``λ^t``) and the reading of
@@ -61,7 +61,7 @@ the ideal claim is every unit the robot finishes before ``H``: ``a* = c (H − �
 grows with the coverage rate ``c`` and shrinks with the distance ``d`` (through ``τ``). A
 robot is never priced out of work it can reach before the horizon, whatever its speed: the
 mission hauler sweeping 0.96 m²/s at 1 value/m² against 1 value/s lost money on every m² under
-the old reward-minus-cost model (issue 12) and claimed nothing. An operating cost
+the old reward-minus-cost model and claimed nothing. An operating cost
 ``cost_per_s = k > 0`` still works and moves the ideal finish to ``H (1 − k / (V c))``; it
 prices a robot out when ``V c <= k``, which is why it is opt-in. A part is
 *unacceptable* (``feasible = False``) when it breaks a hard limit: energy > battery, time >
@@ -69,7 +69,7 @@ the task's deadline, an object heavier than the payload, a skill the robot lacks
 the task itself (``PartStats.feasible``). An empty part (dim 0) costs nothing and is always
 acceptable. Everything is vectorised over a population of candidate parts.
 
-Skills with measured figures (issue 9). A part may *use* skills: ``PartStats.skill_uses``
+Skills with measured figures. A part may *use* skills: ``PartStats.skill_uses``
 maps a skill name to the number of successful uses the part needs (inspection frames, picks).
 For a robot whose figure of that skill (:class:`agents.skill_registry.SkillFigure`) has
 success rate ``p`` and time per attempt ``t_use``, attempts are independent, so a success takes

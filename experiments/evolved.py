@@ -24,7 +24,7 @@ efficiency ``efficiency`` (0.5, a small geared servo), plus ``idle_w`` per modul
 electronics (0.2 W), divided by the distance walked. A body that does not walk forward
 (speed <= 0) cannot be a team member: a clear error says so.
 
-Terrain (issue 13): the flat figures come from a rollout on the plane; the rough figures
+Terrain: the flat figures come from a rollout on the plane; the rough figures
 (``rough_speed``, ``rough_energy_per_m``) from the same rollout, same brain, same energy model,
 on the heightfield of :mod:`modules.terrain` (:data:`ROUGH`: 2 cm RMS bumps about one module
 wide, the body built on a flat start pad just larger than its reach, :func:`rough_terrain_for`),

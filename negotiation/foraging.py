@@ -7,7 +7,7 @@ cost is separable per object, which keeps the omniscient planner exact by enumer
 An object heavier than the robot's payload makes the part unacceptable. Mass defaults to
 1 kg; reward = value (value units).
 
-Picking (issue 9): ``skill = "bin_picking"`` (any registered skill) makes every object need
+Picking: ``skill = "bin_picking"`` (any registered skill) makes every object need
 one successful use of that skill (priced from the robot's measured figures as expected
 retries, refused without the skill). No skill (the default) keeps the task as before.
 """

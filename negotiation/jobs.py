@@ -1,6 +1,6 @@
 """Jobs task: indivisible jobs of different kinds, each priced from the capabilities it needs.
 
-Issue 9: one mission mixes sub-tasks that need different capabilities, and each robot prices
+One mission mixes sub-tasks that need different capabilities, and each robot prices
 a sub-task from what it needs. A job is one of
 
 - ``survey`` — sweep an area (``area_m2`` at ``at``; finds the objects there): needs a

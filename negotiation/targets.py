@@ -7,7 +7,7 @@ ratios compare allocations, not tour heuristics). The slides negotiate these "si
 with complete discrete search: the negotiator enumerates all R^M owner vectors when that is
 at most its enumeration limit (:meth:`DiscreteTask.enumerate_offers`).
 
-Inspection (issue 9): ``skill = "pose_estimation"`` (any registered skill) makes every point
+Inspection: ``skill = "pose_estimation"`` (any registered skill) makes every point
 need ``uses_per_point`` successful uses of that skill; the robot prices them from its measured
 figures (``uses * time_per_use / success_rate``) and refuses points without the skill. No
 skill (the default) keeps the task as before.

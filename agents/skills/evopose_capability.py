@@ -1,7 +1,7 @@
 """The pose skill as a capability: its measured success rate and time per frame.
 
 A robot that carries EvoPose can advertise what it measured on synthetic scenes, so a task
-that needs pose estimation (inspection) can be priced or refused for it (issue 7, item 7).
+that needs pose estimation (inspection) can be priced or refused for it.
 ``agents`` keeps capabilities as plain values; the negotiation side reads them.
 
 Choices: the measurement is a batch of static solves on random poses of a model under given

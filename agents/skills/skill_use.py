@@ -1,5 +1,5 @@
 """Skills called at the moment of use: one attempt of EvoPose or of the bin pick on what a
-robot senses there and then (issue 13, item 2; the design's data flow 4).
+robot senses there and then (the design's data flow 4).
 
 A mission executor holds one :class:`PoseUse` and/or one :class:`BinPickUse` per robot, built
 once, and calls ``attempt`` each time the robot works at an *inspect/dock* or a *pick* job.

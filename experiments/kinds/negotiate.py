@@ -41,7 +41,7 @@ Task data: ``area``: ``polygon`` (m); ``foraging``: ``objects`` ([x, y, value] o
 limit) and ``value`` (reward per m² / per m / per point / per relay; foraging objects carry
 their own values).
 
-What drives the split (issue 12): the task's public ``horizon`` (s, default 1800) — each unit
+What drives the split: the task's public ``horizon`` (s, default 1800) — each unit
 of work is worth ``value · (1 − t/H)`` when finished at ``t`` (:mod:`agents.utility`). A
 robot's k-th claim is the part it finishes within ``H · delta^k`` (:class:`agents.Negotiator`):
 its private speed, sensor width and position set the claim's size; each offer grows every

@@ -88,7 +88,7 @@ def test_rates_and_endurance():
     assert Robot("b", (0, 0), speed=1.0).endurance_s == math.inf
 
 
-# ------------------------------------------------------------------ coverage lanes (issue 12)
+# ------------------------------------------------------------------ coverage lanes
 def lane_robot(**kw):
     args = dict(name="l", position=(0.0, 0.0), speed=1.0, sensor_width=1.0, lane_overlap=0.9,
                 turn_rate=math.pi / 2)

@@ -1,4 +1,4 @@
-"""Per-terrain locomotion figures and the price of rough ground (issue 13)."""
+"""Per-terrain locomotion figures and the price of rough ground."""
 
 import math
 

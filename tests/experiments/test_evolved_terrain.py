@@ -1,4 +1,4 @@
-"""An evolved walker's gait measured on flat and rough ground; evolved robots from run dirs (issue 13)."""
+"""An evolved walker's gait measured on flat and rough ground; evolved robots from run dirs."""
 
 import json
 import math

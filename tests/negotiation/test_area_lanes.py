@@ -1,4 +1,4 @@
-"""AreaTask(lanes=True): parts state their extent across the coverage lanes (issue 12)."""
+"""AreaTask(lanes=True): parts state their extent across the coverage lanes."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Issue 12: time-discounted value over a public horizon, clocked claims, negotiated splits
+"""Time-discounted value over a public horizon, clocked claims, negotiated splits
 that track the optimum without any input derived from it."""
 
 import dataclasses
@@ -80,7 +80,7 @@ def test_a_nearer_twin_never_claims_less():
 
 
 def test_a_slow_useful_robot_is_not_priced_out():
-    # the mission hauler of issue 12: 0.96 m²/s at 1 value per m² against 1 value per s
+    # the mission hauler: 0.96 m²/s at 1 value per m² against 1 value per s
     task = AreaTask(RECT, horizon_s=1800.0)
     hauler = Robot("hauler", (30, 20), speed=0.6, sensor_width=1.6)
     assert claim(hauler, task, h=600.0)[2] > 0.9 * 0.96 * 600.0

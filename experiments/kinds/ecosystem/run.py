@@ -134,8 +134,7 @@ def _summary(eco: Ecosystem, wall: float) -> dict:
            "bank_modules": st["bank_modules"], "world_modules": st["world_modules"],
            "feeding_fraction": eco.arena_record()["feeding_fraction"],
            "wall_s": wall, "sim_s_per_wall_s": sim_s / wall if wall > 0 else None}
-    if hasattr(eco, "repair_figures"):
-        out.update(eco.repair_figures())
+    out.update(eco.repair_figures())
     return out
 
 
