@@ -17,7 +17,7 @@ pybullet DIRECT client, which :meth:`close` disconnects.
 - Episodes are truncated after ``episode_seconds``. ``reset(seed=...)`` seeds a small random
   perturbation of the initial joint angles (uniform +-0.05 rad), so one seed gives one episode.
 - ``render_mode="rgb_array"`` renders with pybullet's TinyRenderer (CPU, headless), the
-  camera following the head. :func:`save_gif` writes frames as an animated GIF (pillow) and
+  camera following the head. :func:`save_gif` (:mod:`envs.media`) writes frames as an animated GIF (pillow) and
   :func:`record_rollout` produces frames of a rollout, by default driven by the genome's own
   CPG brain (:class:`CPGPolicy`).
 """
@@ -25,7 +25,6 @@ pybullet DIRECT client, which :meth:`close` disconnects.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any, Callable
 
 import gymnasium as gym
@@ -33,6 +32,7 @@ import numpy as np
 import pybullet as pb
 from gymnasium import spaces
 
+from envs.media import save_gif
 from modules import (HEAD, BrainBatch, Genome, World, apply_targets, build, head_poses,
                      joint_states, random_genome, read_ranges, sensor_inputs)
 
@@ -222,17 +222,3 @@ def record_rollout(env: ModularLocomotionEnv, policy: Callable[[np.ndarray], np.
         if term or trunc:
             break
     return frames
-
-
-def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 30.0) -> Path:
-    """Write ``frames`` (H, W, 3 uint8 arrays) to ``path`` as a looping animated GIF."""
-    from PIL import Image
-
-    if not frames:
-        raise ValueError("save_gif needs at least one frame")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    imgs = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
-    imgs[0].save(path, save_all=True, append_images=imgs[1:], loop=0,
-                 duration=max(1, int(round(1000.0 / fps))))
-    return path

@@ -8,10 +8,11 @@ not drawn), robots as coloured discs with a heading tick and their range rays.
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
+
+from envs.media import save_gif
 
 __all__ = ["render_frame", "save_gif", "ROBOT_COLOURS"]
 
@@ -66,15 +67,3 @@ def render_frame(world, px_per_m: float = 12.0, rays: bool = True) -> np.ndarray
         tip = world.pos[i] + world.radius[i] * np.array([np.cos(world.heading[i]), np.sin(world.heading[i])])
         d.line([P(world.pos[i]), P(tip)], fill=(0, 0, 0), width=2)
     return np.asarray(img, dtype=np.uint8)
-
-
-def save_gif(frames, path, fps: float = 10.0) -> Path:
-    """Write RGB frames ``(H, W, 3)`` uint8 as an animated GIF (pillow) at ``fps``."""
-    frames = list(frames)
-    if not frames:
-        raise ValueError("save_gif needs at least one frame")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    ims = [Image.fromarray(np.asarray(f, np.uint8)) for f in frames]
-    ims[0].save(path, save_all=True, append_images=ims[1:], duration=int(round(1000.0 / fps)), loop=0)
-    return path
