@@ -254,10 +254,10 @@ class PPFMatcher:
                  n_refine: int = 8, icp_iterations: int = 12, verify_distance: float = 0.04,
                  check_flips: bool = True, bucket_cap: int | None = 48,
                  vote_weight: float = 0.5,
-                 max_votes_per_block: int = 500_000, n_screen: int = 24,
+                 max_votes_per_block: int = 500_000, n_screen: int = 64,
                  screen_icp: int = 3, unexplained_weight: float = 2.0,
                  edge_weight: float = 3.0, segment_weight: float = 1.0,
-                 probe_radius: float = 0.15) -> None:
+                 probe_radius: float = 0.15, occlusion_icp: bool = True) -> None:
         for name, val in (("sampling_step", sampling_step), ("distance_step", distance_step)):
             if not 0 < val < 1:
                 raise ValueError(f"{name} must be in (0, 1) (a fraction of the model diameter), "
@@ -299,6 +299,7 @@ class PPFMatcher:
         self.edge_weight = float(edge_weight)
         self.segment_weight = float(segment_weight)
         self.probe_radius = float(probe_radius)
+        self.occlusion_icp = bool(occlusion_icp)
         self._segment_cache: tuple | None = None
         self.diameter: float | None = None
         self._m: _Model | None = None
@@ -493,7 +494,7 @@ class PPFMatcher:
             cand = np.stack([T for T, _ in clusters])
             if self.screen_icp > 0:
                 cand = self._icp(cand, m.points, m.normals, sd, sdn, tree, view,
-                                 self.screen_icp)
+                                 self.screen_icp, rays)
             sc = np.array([self._verify(V, sd, sdn, tree, view, rays, coarse=True)
                            for V in cand])
             keep = np.sort(np.argsort(-sc, kind="stable")[: self.n_refine])
@@ -509,11 +510,11 @@ class PPFMatcher:
                              for V in [T] + ([T @ F for F in self._flips()]
                                              if self.check_flips else [])])
         per = len(variants) // len(heads)
-        coarse = self._icp(variants, m.points, m.normals, sd, sdn, tree, view, 5)
+        coarse = self._icp(variants, m.points, m.normals, sd, sdn, tree, view, 5, rays)
         scores = np.array([self._verify(V, sd, sdn, tree, view, rays) for V in coarse])
         best = coarse[np.arange(len(heads)) * per + scores.reshape(len(heads), per).argmax(1)]
         fine = self._icp(best, m.dense, m.dense_normals, sd, sdn, tree, view,
-                         self.icp_iterations)
+                         self.icp_iterations, rays)
         for R, (_, votes) in zip(fine, heads):
             support = self._verify(R, sd, sdn, tree, view, rays)
             # the vote factor only scales positive scores (a factor < 1 would raise a
@@ -716,7 +717,7 @@ class PPFMatcher:
 
     def _icp(self, T: np.ndarray, model: np.ndarray, model_normals: np.ndarray,
              sd: np.ndarray, sdn: np.ndarray, tree: cKDTree, view: np.ndarray,
-             iterations: int) -> np.ndarray:
+             iterations: int, rays: tuple | None = None) -> np.ndarray:
         """Trimmed point-to-plane ICP of the model points that face ``view`` onto the scene;
         correspondences need compatible normals (within 60 degrees). ``T`` is one pose
         ``(4, 4)`` or a batch ``(V, 4, 4)``; a batch is refined together (one KD-tree query and
@@ -740,6 +741,18 @@ class PPFMatcher:
             facing = ((view - p) * pn).sum(axis=2) > 0
             vid = np.nonzero(facing)[0]
             src, nsrc = p[facing], pn[facing]
+            if rays is not None and self.occlusion_icp:
+                # drop model points hidden behind other scene surface: the scene point on
+                # their ray lies in front by more than the correspondence radius (else an
+                # occluder resting on the part pulls the pose towards itself)
+                dir_tree, ranges, ang = rays
+                v = src - view
+                r = np.sqrt(np.einsum("ij,ij->i", v, v))
+                dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang)
+                seen = np.isfinite(dd)
+                hid = np.zeros(len(src), dtype=bool)
+                hid[seen] = ranges[di[seen]] < r[seen] - max(radius, floor)
+                vid, src, nsrc = vid[~hid], src[~hid], nsrc[~hid]
             d, idx = tree.query(src, distance_upper_bound=radius)
             ok = np.isfinite(d)
             vid, src, nsrc = vid[ok], src[ok], nsrc[ok]
