@@ -26,11 +26,24 @@ cloud online:
    eigenvector quaternion mean), its score the sum of votes — the "clustered and averaged poses"
    of the seed's Fig. 20.
 5. **Refinement**: point-to-plane ICP (trimmed: correspondences within a shrinking radius,
-   scipy cKDTree) against the scene.
-6. **Screening**: a partly visible target's cluster often ranks far down by votes (16th-56th
-   on the benchmark's misses), below those of larger, fully visible parts. The best
-   ``n_screen`` clusters by votes each get ``screen_icp`` ICP iterations on the voting cloud
-   and a verification on it; the ``n_refine`` best-verified go on to refinement.
+   scipy cKDTree) against the scene. It is *occlusion-aware* (``occlusion_icp``): a model
+   point whose camera ray meets scene surface in front of it by more than the current
+   correspondence radius is hidden and gets no correspondence. Without that, the hidden
+   points of a part with others lying on it pair with the occluders' surfaces (normals
+   agree, distance within the radius) and pull the pose off: on the benchmark, an L-bracket
+   42 % visible drifted from the true pose to 0.16 diameters ADD in 20 iterations; with the
+   test it stays at 0.006.
+6. **Screening**: a partly visible target's cluster often ranks far down by votes (16th-56th,
+   one block 40 % visible past the 64th, on the benchmark's misses), below those of larger,
+   fully visible parts. The best ``n_screen`` clusters by votes, and the ``n_extra`` best
+   of the clusters ranked ``n_screen + 1`` to ``n_prescreen`` by a cheap *pre-screen*
+   score (support, unexplained and violating points of the voting model at the unrefined
+   cluster pose, twice the verification tolerance, all poses in one KD-tree and one ray
+   query; no ICP, edge or segment terms), each get ``screen_icp`` occlusion-aware ICP
+   iterations on the voting cloud and a verification on it; the ``n_refine`` best-verified
+   go on to refinement. Screening all ~300 clusters of that block's scene also finds it,
+   at twice the matching time; 32 by votes plus 32 by pre-screen cost the same as the 64
+   best-voted (measured alternating in one process) and find 1 target more.
 7. **Verification**: a pose is scored per model point that faces the viewpoint: *supported*
    (a scene point within ``verify_distance * diameter`` whose normal agrees within 30
    degrees), *occluded* (the scene point on its camera ray lies in front: counts neither way)
@@ -46,7 +59,8 @@ cloud online:
    over 2 tolerances from the posed model count against it. The score is
    ``(supported - unexplained_weight * unexplained - violations - edge_weight * probe hits -
    segment_weight * overrun) / model points``; ``unexplained_weight = edge_weight =
-   segment_weight = n_screen = 0`` is the earlier verification (support minus violations).
+   segment_weight = n_screen = 0`` is the earlier verification (support minus violations;
+   ``n_screen = 0`` also turns off the pre-screen).
    Near-symmetric parts are often found upside down or turned 180 degrees (a flip about a
    principal axis almost fits); every top hypothesis is therefore also tried flipped by 180
    degrees about each principal axis of the model, refined, verified, and the best variant
@@ -114,6 +128,10 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
   fewer reference points or pairs: every 10th instead of every 5th reference point halves the
   voting time but lost 1 of 29 targets at least 25 % visible on the benchmark scenes, so the
   default stays at 5.
+* the occlusion-aware ICP (one more ray query per ICP iteration) and the screening of 64
+  clusters (32 by votes, 32 by pre-screen, instead of 24) cost +22 % CPU time per benchmark
+  scene and +8 % per dense scene (old and new settings alternating per scene in one process,
+  on a loaded 2-core machine).
 """
 
 from __future__ import annotations
@@ -254,10 +272,11 @@ class PPFMatcher:
                  n_refine: int = 8, icp_iterations: int = 12, verify_distance: float = 0.04,
                  check_flips: bool = True, bucket_cap: int | None = 48,
                  vote_weight: float = 0.5,
-                 max_votes_per_block: int = 500_000, n_screen: int = 64,
+                 max_votes_per_block: int = 500_000, n_screen: int = 32,
                  screen_icp: int = 3, unexplained_weight: float = 2.0,
                  edge_weight: float = 3.0, segment_weight: float = 1.0,
-                 probe_radius: float = 0.15, occlusion_icp: bool = True) -> None:
+                 probe_radius: float = 0.15, occlusion_icp: bool = True,
+                 n_prescreen: int = 256, n_extra: int = 32) -> None:
         for name, val in (("sampling_step", sampling_step), ("distance_step", distance_step)):
             if not 0 < val < 1:
                 raise ValueError(f"{name} must be in (0, 1) (a fraction of the model diameter), "
@@ -300,6 +319,11 @@ class PPFMatcher:
         self.segment_weight = float(segment_weight)
         self.probe_radius = float(probe_radius)
         self.occlusion_icp = bool(occlusion_icp)
+        if n_prescreen < 0 or n_extra < 0:
+            raise ValueError(f"n_prescreen and n_extra must be >= 0, got {n_prescreen}, "
+                             f"{n_extra}")
+        self.n_prescreen = int(n_prescreen)
+        self.n_extra = int(n_extra)
         self._segment_cache: tuple | None = None
         self.diameter: float | None = None
         self._m: _Model | None = None
@@ -479,7 +503,9 @@ class PPFMatcher:
         poses, votes = self._vote(ss, ssn)
         if len(poses) == 0:
             return []
-        clusters = self._cluster(poses, votes, keep=max(1, self.n_refine, self.n_screen))
+        # n_screen = 0: no screening at all (the n_refine best-voted clusters are refined)
+        clusters = self._cluster(poses, votes, keep=max(
+            1, self.n_refine, self.n_screen, self.n_prescreen if self.n_screen > 0 else 0))
         view = np.asarray(viewpoint, float)
         tree = cKDTree(sd)
         vs = sd - view
@@ -487,11 +513,19 @@ class PPFMatcher:
         # angular tolerance of the ray test: half the sub-sampling step at the median range
         rays = (cKDTree(vs / rng_s[:, None]), rng_s, 0.75 * step / float(np.median(rng_s)))
         self._segment_cache = self._segments(sd, sdn, tree)
-        if len(clusters) > self.n_refine:
+        if len(clusters) > self.n_refine and self.n_screen > 0:
             # screening: a short ICP of each cluster pose on the voting cloud, verified on it;
             # the best-verified n_refine clusters go on (a partly visible target's cluster
             # often ranks far down by votes, below those of larger, fully visible parts)
             cand = np.stack([T for T, _ in clusters])
+            if len(cand) > self.n_screen:
+                # pre-screen: the clusters past the n_screen best-voted get a cheap batched
+                # score (no ICP, no edge or segment terms); the n_extra best of them join
+                q = self._quick_scores(cand[self.n_screen:], sd, sdn, tree, view, rays)
+                extra = self.n_screen + np.argsort(-q, kind="stable")[: self.n_extra]
+                sel = np.r_[np.arange(self.n_screen), np.sort(extra)]
+                cand = cand[sel]
+                clusters = [clusters[i] for i in sel]
             if self.screen_icp > 0:
                 cand = self._icp(cand, m.points, m.normals, sd, sdn, tree, view,
                                  self.screen_icp, rays)
@@ -803,6 +837,39 @@ class PPFMatcher:
             radius = max(radius * 0.6, floor)
             active[av[sel][np.linalg.norm(x, axis=1) < 1e-7]] = False
         return T[0] if single else T
+
+    def _quick_scores(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree,
+                      view: np.ndarray, rays: tuple[cKDTree, np.ndarray, float]) -> np.ndarray:
+        """Cheap verification of a batch of poses ``(K, 4, 4)`` on the voting model, as one
+        KD-tree query and one ray query for all of them: ``(supported - unexplained_weight *
+        unexplained - violations) / model points`` with the terms of :meth:`_verify` and
+        twice its distance tolerance (the poses are unrefined cluster means)."""
+        m = self._m
+        tol = 2 * self.verify_distance * self.diameter
+        if len(T) == 0:
+            return np.zeros(0)
+        Rt = T[:, :3, :3].transpose(0, 2, 1)
+        p = m.points @ Rt + T[:, None, :3, 3]
+        n = m.normals @ Rt
+        facing = np.einsum("kij,kij->ki", n, view - p) > 0
+        pid = np.nonzero(facing)[0]
+        p, n = p[facing], n[facing]
+        d, idx = tree.query(p, distance_upper_bound=tol)
+        ok = np.isfinite(d)
+        support = np.zeros(len(p), dtype=bool)
+        support[ok] = np.einsum("ij,ij->i", n[ok], sdn[idx[ok]]) > np.cos(np.deg2rad(30))
+        dir_tree, ranges, ang = rays
+        v = p - view
+        r = np.sqrt(np.einsum("ij,ij->i", v, v))
+        dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang)
+        seen = np.isfinite(dd)
+        behind = np.zeros(len(p), dtype=bool)
+        front = np.zeros(len(p), dtype=bool)
+        behind[seen] = ranges[di[seen]] > r[seen] + 2 * tol
+        front[seen] = ranges[di[seen]] < r[seen] - 2 * tol
+        w = (support.astype(float) - self.unexplained_weight * (~support & ~front)
+             - (behind & ~support))
+        return np.bincount(pid, weights=w, minlength=len(T)) / len(m.points)
 
     def _segments(self, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

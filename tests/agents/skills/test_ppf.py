@@ -168,6 +168,60 @@ def test_a_half_hidden_part_is_found_that_plain_support_lays_over_a_block():
     assert errs[1] < 0.1            # the new one finds it
 
 
+def _bin_cloud(sc):
+    pts = deproject(sc.depth, sc.K)
+    world = pts @ sc.cam_to_world[:3, :3].T + sc.cam_to_world[:3, 3]
+    pts = voxel_downsample(pts[world[:, 2] > 0.004], 0.002)
+    pts, _ = remove_statistical_outliers(pts, 16, 2.0)
+    return pts, estimate_normals(pts, 16)
+
+
+def test_icp_started_at_the_truth_stays_there_under_an_occluder():
+    """An L-bracket 56 % visible under other parts: the plain ICP pairs the L's hidden points
+    with the occluders' surfaces and drifts a quarter diameter off the truth; with the
+    occlusion test (model points behind other scene surface along their ray get no
+    correspondence) it stays within 1 % of the diameter."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(1)
+    sc = synthetic_bin_scene(["lbracket", "block", "cube", "star", "cone"], rng)
+    assert 0.5 < sc.visibility[0] < 0.6
+    pts, nrm = _bin_cloud(sc)
+    mesh, p, n = _model("lbracket")
+    gt = sc.poses_cam[0]
+    errs = []
+    for occ in (False, True):
+        m = PPFMatcher(0.05, 0.05, 30, occlusion_icp=occ).fit(p, n)
+        sd, sdn, _ = voxel_downsample(pts, m.sampling_step * m.diameter / 2, normals=nrm)
+        r = np.linalg.norm(sd, axis=1)
+        rays = (cKDTree(sd / r[:, None]), r,
+                0.75 * m.sampling_step * m.diameter / float(np.median(r)))
+        T = m._icp(gt.copy(), m._m.dense, m._m.dense_normals, sd, sdn, cKDTree(sd),
+                   np.zeros(3), 12, rays)
+        errs.append(add_error(T, gt, p) / mesh.diameter)
+    assert errs[0] > 0.15           # pulled onto the occluders
+    assert errs[1] < 0.02
+
+
+def test_a_low_voted_partly_hidden_part_is_found_by_the_pre_screen():
+    """An L-bracket 48 % visible among four other parts: the matcher as it was (24 clusters
+    screened, plain ICP) misses it, and so does either change alone; the pre-screen (a cheap
+    batched score of the clusters past the 32 best-voted, the best 32 of them screened too)
+    with the occlusion-aware ICP finds it."""
+    rng = np.random.default_rng(13)
+    sc = synthetic_bin_scene(["lbracket", "block", "cube", "star", "cone"], rng)
+    assert 0.4 < sc.visibility[0] < 0.6
+    pts, nrm = _bin_cloud(sc)
+    mesh, p, n = _model("lbracket")
+    errs = []
+    for kw in (dict(n_screen=24, n_extra=0, occlusion_icp=False), dict(n_extra=0),
+               dict(occlusion_icp=False), {}):
+        res = PPFMatcher(0.05, 0.05, 30, **kw).fit(p, n).match(pts, nrm, top_k=1)
+        errs.append(add_error(res[0][0], sc.poses_cam[0], p) / mesh.diameter)
+    assert min(errs[:3]) > 0.5
+    assert errs[3] < 0.05
+
+
 def test_edge_probes_lie_off_the_model_surface_next_to_rims():
     mesh, p, n = _model("cube")
     m = PPFMatcher(0.05, 0.05, 30).fit(p, n)
@@ -189,6 +243,8 @@ def test_new_verification_weights_are_validated():
         PPFMatcher(edge_weight=-1)
     with pytest.raises(ValueError, match="probe_radius"):
         PPFMatcher(probe_radius=0)
+    with pytest.raises(ValueError, match="n_prescreen"):
+        PPFMatcher(n_extra=-1)
 
 
 def test_too_few_points_for_a_feature_are_rejected():
