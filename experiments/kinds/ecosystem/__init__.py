@@ -32,7 +32,9 @@ Summary: ``ticks``, ``sim_s``, ``births``, ``deaths``, ``miscarriages``, ``final
 ``repairs`` (completed repairs), ``faults``, ``matings``, ``max_population``, ``extinct``,
 ``school_gain`` (mean over school stages of fitness after minus before, m/s),
 ``repair_recovery`` (mean speed after repair minus after fault, m/s, over repairs of injected
-faults), ``feeding_fraction``, ``mean_newborn_speed``, ``newborn_speed_gain`` (last-quarter over
+faults), the fault detector's ``repair_precision`` and ``repair_recall`` against the injected
+faults with ``false_alarms``, ``faults_injected``, ``faults_detected``, ``repairs_started``
+(:func:`ecosystem.repair.repair_figures`), ``feeding_fraction``, ``mean_newborn_speed``, ``newborn_speed_gain`` (last-quarter over
 first-quarter mean newborn speed of the children of matings, :func:`speed_gain`) and, with the
 control, ``control_newborn_speed_gain``, ``control_birth_rate`` and the control's counts;
 ``wall_s``, ``sim_s_per_wall_s``. Across seeds (:func:`aggregate`): each arm's gain and the
