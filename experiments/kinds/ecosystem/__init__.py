@@ -46,24 +46,28 @@ Resume: every ``checkpoint_every`` ticks the world is rebuilt from its own snaps
 continues exactly like an uninterrupted run (the rebuild happens in every run, checkpointed or
 not, which is why it is part of the trajectory).
 
-Tuning of the bundled worlds (seed 0, 3000 ticks = 100 simulated s, 20 to 40 CPU s on the
-2-core VM). The defaults were found by trying: with a 4 m arena, 3 sources and a 1 m mating
-range the first cohort died of age before it met (extinction by tick 1500); mixed initial ages,
-4 wide (0.8 m) sources regrowing at 2.5 J/s, a 20 J mating threshold and a 1.5 m mating range
-keep the population alive, bounded by the organ bank's 12 heads when energy is plentiful and by
-starvation when it is not. Figures of the bundled configs:
+Tuning of the bundled worlds. The small worlds (seed 0, 3000 ticks = 100 simulated s; the
+defaults were found by trying: with a 4 m arena, 3 sources and a 1 m mating range the first
+cohort died of age before it met; mixed initial ages, 4 wide (0.8 m) sources regrowing at
+2.5 J/s, a 20 J mating threshold and a 1.5 m mating range keep the population alive). Fault
+detection, measured on 2026-12-19 (seeds 0-2 each, 2-core VM):
 
-- ``ecosystem.toml``: 11 births after the 8 initial robots, 14 deaths (9 of age, 5 of
-  hunger), 10 miscarriages (7 self-collisions, 3 cannot move), 33 matings without modules in
-  the bank; population between 2 and 12, 5 at the end; school (per stage, mean fitness before
-  -> after, m/s): move 0.128 -> 0.177, reach a source -0.002 -> 0.095, reach a mate 0.093 ->
-  0.113; 4 faults, 11 repairs: 2 of injected faults (world speed 0.044 m/s before, 0.016 after
-  the fault, 0.042 after repair) and 9 false alarms (robots blocked by walls or each other).
-- ``ecosystem_faults.toml``: 19 faults (10 locks, 9 detachments), 6 detected and re-learned
-  (sandbox speed 0.154 -> 0.164 m/s; world speeds 0.015 before, 0.020 after the fault, 0.019
-  after repair: at these speeds the world figures are dominated by collisions), 12 false
-  alarms; 18 births, population 9 at the end.
-- ``ecosystem_scarce.toml``: 7 births, 11 deaths of hunger; extinct at about tick 2400.
+- ``ecosystem.toml``: 12 repairs started, 10 on robots carrying an injected fault:
+  ``repair_precision`` 0.83 (the detector before touch, range sensors and the free-space
+  expectation: 2 of 11 on seed 0), ``repair_recall`` 0.48 (10 of 21 faults); the 2 false alarms
+  were robots slow in free space with no stuck joint. 13-20 births a seed, population 1-8 at
+  the end.
+- ``ecosystem_faults.toml`` (0.05 faults per robot per s): precision 1.0 (25 of 25), recall
+  0.45 (25 of 55): 19 of 28 locked joints detected, 2 of 27 detached leaf modules (a robot that
+  loses a leaf module mostly keeps its speed, so there is little to detect), 5 faults on
+  robots that died within 6 s; seeds 0 and 1 went extinct before tick 3000.
+- ``ecosystem_scarce.toml``: starvation; extinct within the run.
+- ``ecosystem_evolution.toml``: with 8 sources of 0.55 m, 0.4 J per J of actuation and
+  mating at 50 J, seed 0 went extinct at 396 simulated s (29 of 37 deaths of hunger, most of
+  the dead never fed; the control arm, with no death of hunger, died of age at 287 s after 2
+  miscarried matings). With 12 sources of 0.45 m (12 % of the floor), 0.15 J per J and
+  mating at 40 J with 30 % of each parent's energy the world holds 25-38 robots over the
+  first 240 s (the organ bank's 40 heads bound it), energy deaths still the commonest.
 """
 
 from experiments.kinds.ecosystem.plots import plot
