@@ -116,9 +116,9 @@ class EvoPoseConfig:
     polish: bool = True
     min_confidence: float = 0.5
     backend: str = "numpy"
-    cover_rotations: int = 0
-    visible_only: bool = False
-    cover_share: float = 0.5
+    cover_rotations: int = 2000
+    visible_only: bool | None = None
+    cover_share: float = 0.6
     cover_keep: int = 60
     refine_steps: int = 8
     final_select: str = "mutual"
@@ -313,9 +313,14 @@ def _tau_start(cfg: EvoPoseConfig, image: np.ndarray) -> float:
     return max(2.0 * ext, cfg.tau_end)
 
 
-def _problem(model, image, K, cfg: EvoPoseConfig, tau_start: float) -> PoseProblem:
+def _visible(cfg: EvoPoseConfig, stage: bool) -> bool:
+    """``cfg.visible_only``, where ``None`` means: on in the global stage, off elsewhere."""
+    return stage if cfg.visible_only is None else bool(cfg.visible_only)
+
+
+def _problem(model, image, K, cfg: EvoPoseConfig, tau_start: float, stage: bool = False) -> PoseProblem:
     return PoseProblem(model, image, K, robust=cfg.robust, tau_start=tau_start, tau_end=cfg.tau_end,
-                       w_model=cfg.w_model, backend=cfg.backend, visible_only=cfg.visible_only)
+                       w_model=cfg.w_model, backend=cfg.backend, visible_only=_visible(cfg, stage))
 
 
 # -------------------------------------------------------------------------------- static
@@ -383,8 +388,10 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
     return res
 
 
-_COVER_ICP = 4
-_COVER_EVALS = _COVER_ICP + 1  # ICP iterations and the scoring, per cover rotation
+from agents.skills.evopose_cover import ICP_ITERS as _COVER_ICP  # noqa: E402
+
+# ICP iterations and the scoring for each of the two translation starts, per cover rotation
+_COVER_EVALS = 2 * (_COVER_ICP + 1)
 
 
 def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: int, g, to_s, rng,
@@ -397,12 +404,12 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP)
     ext = float(np.linalg.norm(image.max(axis=0) - image.min(axis=0)))
     tau = max(0.1 * ext, cfg.tau_end)
-    fc = robust_fitness(cand, model, image, K, tau, cfg.w_model, cfg.visible_only)
-    evals += n_rot
+    fc = robust_fitness(cand, model, image, K, tau, cfg.w_model, _visible(cfg, True))
+    evals += len(cand)
     keep = distinct(cand, fc, cfg.cover_keep)
     X, e = refine_batch(cand[keep], model, image, K, np.geomspace(tau, cfg.tau_end, cfg.refine_steps))
     evals += e
-    prob = _problem(model, image, K, cfg, max(3.0 * cfg.tau_end, cfg.tau_end))
+    prob = _problem(model, image, K, cfg, max(3.0 * cfg.tau_end, cfg.tau_end), stage=True)
     f = prob.evaluate(X, 1.0)
     evals += len(X)
     best_s, best_f = X[int(np.argmin(f))].copy(), float(f.min())
@@ -433,7 +440,7 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     if cfg.final_select == "mutual":
         from agents.skills.evopose_problem import mutual_fitness
 
-        fm = mutual_fitness(X, model, image, K, cfg.tau_end, cfg.visible_only)
+        fm = mutual_fitness(X, model, image, K, cfg.tau_end, _visible(cfg, True))
         evals += len(X)
         best_s = X[int(np.argmin(fm))].copy()
     res = _finish(best_s, model, image, K, cfg, evals, t0)

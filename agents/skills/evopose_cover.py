@@ -74,28 +74,59 @@ def so3_cover(n: int) -> np.ndarray:
     return Rotation.from_quat(q).as_matrix()
 
 
-def cover_candidates(model, image, K, n_rot: int, iters: int = 4) -> tuple[np.ndarray, int]:
-    """Chromosomes (n_rot, 6) — each cover rotation with its fitted translation — and the
-    evaluations spent (``n_rot * iters``)."""
-    Rm = so3_cover(n_rot)
-    Y = np.einsum("nij,mj->nmi", Rm, model)[..., :2]  # rotated model, metres, (N, M, 2)
-    f = 0.5 * (K[0, 0] + K[1, 1])
+def _initial_scales(model_xy: np.ndarray, image: np.ndarray) -> np.ndarray:
+    """The two weak-perspective starts per rotation, ``(2, N, 3)`` rows ``(cu, cv, s)``: the
+    image centre and px-per-metre scale, and the image spread (px) each start measured, from (a) the median distance to the image points'
+    median against the same statistic of the rotated model, and (b) the median pairwise
+    distance of the image points against that of the rotated model, centred on the median.
+    (a) is the better start for compact models with false positives; (b) for a thin model whose
+    points form two clusters (the bar: (a) then measures one cluster and starts 10-20 times
+    too far away)."""
+    n = len(model_xy)
     c0 = np.median(image, axis=0)
     ext_img = np.median(np.linalg.norm(image - c0, axis=1)) + 1.0
-    ext_mod = np.median(np.linalg.norm(Y - Y.mean(1, keepdims=True), axis=2), axis=1)
-    s = ext_img / np.maximum(ext_mod, 1e-9)  # px per metre
-    c = np.repeat(c0[None], n_rot, 0)
-    ext = float(np.linalg.norm(image.max(0) - image.min(0)))
+    ext_mod = np.median(np.linalg.norm(model_xy - model_xy.mean(1, keepdims=True), axis=2), axis=1)
+    iu = np.triu_indices(len(image), 1)
+    pair_img = np.median(np.linalg.norm(image[:, None] - image[None], axis=-1)[iu]) + 1.0
+    ju = np.triu_indices(model_xy.shape[1], 1)
+    pair_mod = np.median(np.linalg.norm(model_xy[:, ju[0]] - model_xy[:, ju[1]], axis=-1), axis=1)
+    out = np.empty((2, n, 3))
+    out[:, :, :2] = c0
+    out[0, :, 2] = ext_img / np.maximum(ext_mod, 1e-9)
+    out[1, :, 2] = pair_img / np.maximum(pair_mod, 1e-9)
+    return out, np.repeat([ext_img, pair_img], n)
+
+
+#: ICP iterations per start, the first trimming radius (in units of the image points' median
+#: distance to their median, not of their full extent, which false positives inflate) and its
+#: decay per iteration; see the module docstring for the measurement.
+ICP_ITERS = 5
+ICP_TAU0 = 1.0
+ICP_DECAY = 0.6
+
+
+def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS) -> tuple[np.ndarray, int]:
+    """Chromosomes (2 n_rot, 6) — each cover rotation with the translation fitted from each of
+    the two starts of :func:`_initial_scales` — and the evaluations spent (``2 n_rot iters``)."""
+    Rm0 = so3_cover(n_rot)
+    Y0 = np.einsum("nij,mj->nmi", Rm0, model)[..., :2]  # rotated model, metres, (N, M, 2)
+    f = 0.5 * (K[0, 0] + K[1, 1])
+    starts, spread = _initial_scales(Y0, image)
+    Rm = np.concatenate([Rm0, Rm0])
+    Y = np.concatenate([Y0, Y0])
+    c = starts[:, :, :2].reshape(-1, 2)
+    s = starts[:, :, 2].reshape(-1)
+    n_rot2 = len(Rm)
     n = len(image)
     for it in range(iters):
-        tau = ext * 0.5 * 0.25 ** it + 3.0
+        tau = (ICP_TAU0 * spread * ICP_DECAY ** it + 3.0)[:, None]
         proj = c[:, None, :] + s[:, None, None] * Y
         d = np.linalg.norm(image[None, :, None, :] - proj[:, None, :, :], axis=-1)  # (N, P, M)
         j = d.argmin(2)
         w1 = (np.take_along_axis(d, j[..., None], 2)[..., 0] < tau).astype(float)
         i2 = d.argmin(1)
         w2 = (np.take_along_axis(d, i2[:, None, :], 1)[:, 0, :] < tau).astype(float)
-        P = np.concatenate([np.broadcast_to(image, (n_rot, n, 2)), image[i2]], 1)
+        P = np.concatenate([np.broadcast_to(image, (n_rot2, n, 2)), image[i2]], 1)
         Yy = np.concatenate([np.take_along_axis(Y, j[..., None], 1), Y], 1)
         W = np.concatenate([w1, w2], 1) + 1e-9
         sw = W.sum(1)
@@ -111,7 +142,7 @@ def cover_candidates(model, image, K, n_rot: int, iters: int = 4) -> tuple[np.nd
     ray = (c - K[:2, 2]) / np.array([K[0, 0], K[1, 1]])
     t = np.column_stack([ray * z[:, None], z])
     eul = Rotation.from_matrix(Rm).as_euler("xyz")  # = (alpha, beta, gamma) of R = Rz Ry Rx
-    return np.column_stack([t, eul]), n_rot * iters
+    return np.column_stack([t, eul]), n_rot2 * iters
 
 
 def distinct(X, f, k: int, min_deg: float = 20.0) -> np.ndarray:

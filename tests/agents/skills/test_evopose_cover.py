@@ -49,3 +49,44 @@ def test_covered_search_with_mutual_ranking_solves_the_noisy_cube():
     truth = chromosome_from_pose(R, t)[None]
     assert mutual_fitness(truth, cube(1.0).points, sc.image_points, K, 6.0)[0] < \
         mutual_fitness(truth + [0, 0, 0, 0.3, 0, 0], cube(1.0).points, sc.image_points, K, 6.0)[0]
+
+
+def _scene(model, seed, t, fp):
+    K = make_intrinsics(800.0, 320.0, 240.0)
+    rng = np.random.default_rng(seed)
+    R = rotation_matrices([rng.uniform(-np.pi, np.pi, 3)])[0]
+    sc = synthesize_image(model, R, np.array(t), K, rng, noise_px=0.5, false_positive_rate=fp)
+    return K, R, sc
+
+
+def test_default_solves_the_clean_bar_both_old_searches_got_wrong():
+    # a clean image of the thin bar: the old default EA ended 84 degrees off and the old cover
+    # (one start per rotation, scale from the median distance to the image median, which for the
+    # bar's two clusters of corners measures one cluster) 97 degrees off, ~13 times too far away
+    from agents.skills.evopose_scenes import bar
+
+    K, R, sc = _scene(bar(), 101, [0.05, -0.03, 1.6], 0.0)
+    assert EvoPoseConfig().cover_rotations > 0  # the global stage is the default now
+    res = estimate_pose(bar().points, sc.image_points, K, seed=0)
+    assert rotation_error_deg(res.rotation, R, symmetry_rotations(bar().points)) < 5.0
+    assert abs(res.translation[2] - 1.6) < 0.05
+
+
+def test_default_solves_a_cube_with_one_false_positive_per_corner():
+    # the old default EA and the old cover both ended ~45 degrees off here (the cover's first
+    # ICP radius, half the image extent, let the false positives pull the scale)
+    K, R, sc = _scene(cube(1.0), 103, [0.2, 0.1, 6.0], 1.0)
+    res = estimate_pose(cube(1.0).points, sc.image_points, K, seed=0)
+    assert rotation_error_deg(res.rotation, R, symmetry_rotations(cube(1.0).points)) < 5.0
+
+
+def test_cover_candidates_hold_two_translation_starts_per_rotation():
+    from agents.skills.evopose_cover import ICP_ITERS, cover_candidates
+    from agents.skills.evopose_scenes import bar
+
+    K, R, sc = _scene(bar(), 101, [0.05, -0.03, 1.6], 0.0)
+    X, ev = cover_candidates(bar().points, sc.image_points, K, 300)
+    assert X.shape == (600, 6) and ev == 600 * ICP_ITERS
+    np.testing.assert_allclose(X[:300, 3:], X[300:, 3:])  # same rotations, two translations
+    # the pairwise start is the one that finds the bar's depth
+    assert np.median(np.abs(X[300:, 2] / 1.6 - 1)) < np.median(np.abs(X[:300, 2] / 1.6 - 1))
