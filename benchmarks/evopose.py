@@ -3,8 +3,8 @@ fitness of equation (11) on numpy against torch.
 
 1. **Peers on the same work**: every static scene of ``experiments/configs/pose_grid.toml``
    (3 models x 3 noise x 2 missing x 3 false-positive levels x 2 poses, seeds 0-2: 324
-   scenes, drawn exactly as the ``pose`` kind draws them), solved by EvoPose (defaults),
-   EvoPose with its global stage, CMA-ES on EvoPose's fitness, genotype, box and budget,
+   scenes, drawn exactly as the ``pose`` kind draws them), solved by EvoPose (defaults: with
+   its global stage), EvoPose without the global stage, CMA-ES on EvoPose's fitness, genotype, box and budget,
    SoftPOSIT (benchmarks/softposit.py) and solvePnP on the true correspondences (the bound).
    Each method's configuration is written beside the figures (``PEERS``). Success: rotation
    error < 5 deg modulo the model's symmetries and translation error < 5 % of the distance.
@@ -14,7 +14,9 @@ fitness of equation (11) on numpy against torch.
    image points and |M| = 16 model points: numpy vs torch (CPU here; CUDA where present),
    evaluations per second and the ratio.
 
-Run: ``python benchmarks/evopose.py [--quick] [--seeds N] [--methods ...]``; results go to
+Run: ``python benchmarks/evopose.py [--quick] [--seeds N] [--methods ...] [--carry ...]
+[--no-throughput]``; ``--carry`` reads the named methods' per-scene rows from the previous
+results file instead of running them (checked to be the same scenes); results go to
 benchmarks/results/evopose.json.
 """
 
@@ -69,10 +71,13 @@ def grid_scenes(seeds):
 
 #: Each peer's configuration, written beside the figures.
 PEERS = {
-    "evopose": "EvoPose defaults (EvoPoseConfig(pop_size=50, budget=10000), as pose_grid runs it)",
-    "evopose_cover": "EvoPose with the global stage: EvoPoseConfig(pop_size=50, budget=10000, "
-                     "cover_rotations=2000 (the budget buys 1000), visible_only=True); the stage's other "
-                     "settings at their defaults: cover_keep=60, refine_steps=8, final_select='mutual'",
+    "evopose": "EvoPose defaults (EvoPoseConfig(pop_size=50, budget=10000), as pose_grid runs it): the "
+               "global stage (cover_rotations=2000, cover_share=0.6: the budget buys 500 rotations x 2 "
+               "translation starts, cover_keep=60, refine_steps=8, visibility in the stage, "
+               "final_select='mutual') then the seeded EA",
+    "evopose_no_cover": "EvoPose without the global stage: EvoPoseConfig(pop_size=50, budget=10000, "
+                        "cover_rotations=0), the EA alone from a random population (the default before "
+                        "issue 15)",
     "cma": "CMA-ES (cma %s) on EvoPose's robust annealed fitness, its image genotype and box "
            "normalised to [0, 1], budget 10000 evaluations; x0 uniform in the box, sigma0 = 0.3 "
            "(cma's docs: the optimum within x0 +- 3 sigma0), popsize default 4 + 3 ln 6 = 9, "
@@ -96,10 +101,9 @@ def _solve(method, s, K, budget):
     if method == "evopose":
         return estimate_pose(m.points, sc.image_points, K, seed=s["solve_seed"],
                              config=EvoPoseConfig(pop_size=50, budget=budget))
-    if method == "evopose_cover":
+    if method == "evopose_no_cover":
         return estimate_pose(m.points, sc.image_points, K, seed=s["solve_seed"],
-                             config=EvoPoseConfig(pop_size=50, budget=budget, cover_rotations=2000,
-                                                  visible_only=True))
+                             config=EvoPoseConfig(pop_size=50, budget=budget, cover_rotations=0))
     if method == "cma":
         return solve_cma(m.points, sc.image_points, K, seed=s["solve_seed"], budget=budget,
                          config=EvoPoseConfig(pop_size=50, budget=budget), encoding="image")
@@ -122,16 +126,37 @@ def _rates(rows, key=None):
     return out
 
 
-def grid(seeds, budget: int, methods=METHODS) -> dict:
-    """Every method on the same ``pose_grid`` scenes; per-scene rows and the tables."""
+_ROW_KEYS = ("seed", "model", "noise_px", "missing_rate", "false_positive_rate", "trial")
+
+
+def carried_rows(path, methods, scenes) -> dict:
+    """Per-scene rows of ``methods`` from an earlier results file, checked to be the same
+    scenes in the same order (for peers whose code did not change, on a slow machine)."""
+    import json
+
+    old = json.loads(Path(path).read_text())["grid"]
+    out = {}
+    for mth in methods:
+        rr = old["methods"][mth]["rows"]
+        if [tuple(r[k] for k in _ROW_KEYS) for r in rr] != [tuple(s[k] for k in _ROW_KEYS) for s in scenes]:
+            raise ValueError(f"{path}: {mth}'s rows are not the scenes of this run")
+        out[mth] = {"rows": rr, "config": old["configs"][mth], "from": f"{path} ({old.get('date', '?')})"}
+    return out
+
+
+def grid(seeds, budget: int, methods=METHODS, carry=(), carry_from=None) -> dict:
+    """Every method on the same ``pose_grid`` scenes; per-scene rows and the tables. Methods in
+    ``carry`` are not run: their rows are read from ``carry_from`` (see :func:`carried_rows`)."""
     K, scenes = grid_scenes(seeds)
+    carried = carried_rows(carry_from, carry, scenes) if carry else {}
+    methods = tuple(m for m in methods if m not in carried)
     rows = {mth: [] for mth in methods}
     for s in scenes:
         syms = symmetry_rotations(s["m"].points)
         for mth in methods:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             r = _solve(mth, s, K, budget)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             if r is None:
                 re, te = 180.0, 1.0
             else:
@@ -140,13 +165,18 @@ def grid(seeds, budget: int, methods=METHODS) -> dict:
             rows[mth].append({k: s[k] for k in ("seed", "model", "noise_px", "missing_rate",
                                                  "false_positive_rate", "trial")}
                              | {"success": bool(re < 5.0 and te < 0.05), "rot_err_deg": float(re),
-                                "trans_err_rel": te, "wall_s": wall})
+                                "trans_err_rel": te, "wall_s": wall, "cpu_s": cpu})
+    for mth, c in carried.items():
+        rows[mth] = c["rows"]
+    rows = {m: rows[m] for m in METHODS if m in rows}
     bound = [r["success"] for r in rows.get("solvepnp_known_correspondences", [])]
     res = {"scenes": len(scenes), "seeds": list(seeds), "budget": budget, "grid": {k: v for k, v in GRID.items()},
            "success": "rotation error < 5 deg (modulo the model's symmetries) and translation error "
                       "< 5 % of the distance",
            "clean": "no missing points and no false positives (any noise)",
-           "configs": {k: PEERS[k] % (cma_version(),) if k == "cma" else PEERS[k] for k in methods},
+           "configs": {k: PEERS[k] % (cma_version(),) if k == "cma" else PEERS[k] for k in methods}
+           | {k: c["config"] for k, c in carried.items()},
+           "carried": {k: c["from"] for k, c in carried.items()},
            "methods": {}}
     for mth, rr in rows.items():
         clean = [r for r in rr if r["missing_rate"] == 0 and r["false_positive_rate"] == 0]
@@ -157,6 +187,7 @@ def grid(seeds, budget: int, methods=METHODS) -> dict:
             "success_rate_where_pnp_succeeds": float(np.mean([r["success"] for r in pnp_ok])) if pnp_ok else None,
             "median_wall_s": float(np.median([r["wall_s"] for r in rr])),
             "mean_wall_s": float(np.mean([r["wall_s"] for r in rr])),
+            "median_cpu_s": float(np.median([r["cpu_s"] for r in rr])) if all("cpu_s" in r for r in rr) else None,
             "median_rot_err_deg": float(np.median([r["rot_err_deg"] for r in rr])),
             "by_model": _rates(rr, "model"), "by_noise_px": _rates(rr, "noise_px"),
             "by_missing_rate": _rates(rr, "missing_rate"),
@@ -190,7 +221,8 @@ def table(res) -> str:
                       ("by_false_positive_rate", "false positives / corner")):
         for g in res["methods"][ms[0]][key]:
             row(f"{name} {g}", lambda v, g=g, key=key: pct(v[key][g]["success_rate"]))
-    row("median time per solve", lambda v: f"{1e3 * v['median_wall_s']:.0f} ms")
+    row("median wall time per solve", lambda v: f"{1e3 * v['median_wall_s']:.0f} ms")
+    row("median CPU time per solve", lambda v: "–" if v.get("median_cpu_s") is None else f"{1e3 * v['median_cpu_s']:.0f} ms")
     return "\n".join(lines)
 
 
@@ -220,19 +252,25 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="seed 0 only, 3000 evaluations, short timings")
     ap.add_argument("--seeds", type=int, default=3, help="pose_grid seeds 0..N-1 (default 3: all of it)")
     ap.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--carry", nargs="*", default=[], choices=list(METHODS),
+                    help="methods not run but read, row by row, from --carry-from (same scenes, checked)")
+    ap.add_argument("--carry-from", default=str(Path(__file__).resolve().parent / "results" / "evopose.json"))
+    ap.add_argument("--no-throughput", action="store_true", help="skip the fitness throughput part")
     ap.add_argument("--no-write", action="store_true", help="print only")
     a = ap.parse_args(argv)
     seeds = range(1) if a.quick else range(a.seeds)
     budget = 3000 if a.quick else 10000
     sizes = (100, 1000) if a.quick else (50, 100, 1000, 10000)
     t0 = time.perf_counter()
-    g = grid(seeds, budget, tuple(a.methods))
+    g = grid(seeds, budget, tuple(a.methods), tuple(a.carry), a.carry_from)
     g["wall_s_total"] = time.perf_counter() - t0
-    res = {"grid": g, "fitness_throughput": throughput(sizes, 0.2 if a.quick else 1.0), "quick": a.quick}
+    res = {"grid": g, "quick": a.quick}
+    if not a.no_throughput:
+        res["fitness_throughput"] = throughput(sizes, 0.2 if a.quick else 1.0)
     print(f"pose_grid seeds {list(seeds)}: {g['scenes']} scenes, budget {budget}, "
           f"{g['wall_s_total']:.0f} s")
     print(table(g))
-    t = res["fitness_throughput"]
+    t = res.get("fitness_throughput", {"by_population": {}})
     for n, v in t["by_population"].items():
         print(f"fitness eq.(11), N={n}: numpy {v['numpy_evals_per_s']:.3g}/s, torch ({t['device']}) "
               f"{v['torch_evals_per_s']:.3g}/s, torch/numpy {v['torch_over_numpy']:.2f}x")

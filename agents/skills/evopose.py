@@ -41,6 +41,26 @@ Choices (the seed does not fix them):
   ``confidence = clip((n - 3) / (m - 3), 0, 1)``: any 3 points can be fitted by some pose, so
   only matches beyond 3 are evidence. Below ``min_confidence`` the result carries the flag
   ``"low_confidence"`` (an image of false positives only gives such a result).
+- **Global stage (default, issue 15)**: a uniform SO(3) cover (500 rotations for 10 000
+  evaluations) with two weak-perspective translation starts per rotation, the 60 best
+  distinct candidates refined by batched Levenberg-Marquardt, the EA seeded with them, the
+  final pose ranked by the one-to-one ``mutual`` fitness (:mod:`agents.skills.evopose_cover`).
+  Why, measured on the 108 ``pose_grid`` scenes of seed 0 (10 000 evaluations, 2-core VM):
+  the failures were *search* failures, not fitness or selection ones, and mostly not 180-degree
+  flips. Of the plain EA's 56 failures (scenes with >= 3 points), the truth scores better than
+  the returned pose under the robust fitness in 52 (rotation errors 4-107 degrees, median
+  ~50); of the old covered search's 30, in 27. So a different final selection or a
+  false-positive-tolerant score could not fix them, and, the errors being 4-117 degrees
+  rather than ~180, neither 180-degree flips about the principal axes (not tried); getting the
+  right basin among the cover's candidates did. The old stage lost all four clean
+  bar scenes: its scale start (median distance to the image median) measures one of the bar's
+  two clusters of corners and started 10-20 times too far; with false positives its first ICP
+  radius (half the image extent) let them pull the scale (translations 50-90 % off even at the
+  nearest cover rotation). A second start per rotation (median pairwise distances) and an ICP
+  radius starting at each start's own spread, shrinking by 0.6 over 5 iterations, raised the
+  stage from 66 % to ~83 % of the scenes solvePnP solves and from 61 % to 83 % of the clean
+  ones (the plain EA: 38 % and 78 %), at ~0.2 s CPU a solve on the loaded VM — so it is the
+  default. See BENCHMARKS.md (EvoPose) for the figures and what is still missing.
 """
 
 from __future__ import annotations
@@ -86,16 +106,19 @@ class EvoPoseConfig:
     mutation step in tracking frames (fraction of each gene's range); ``inlier_px``: match radius for
     confidence and polish. ``cover_rotations``: the most rotations of the global stage's SO(3)
     cover (:mod:`agents.skills.evopose_cover`; 0: no cover, the EA alone from a random
-    population); the cover gets at most ``cover_share`` of the budget (5 evaluations a
-    rotation), its ``cover_keep`` best distinct candidates are refined by ``refine_steps``
+    population); the cover gets at most ``cover_share`` of the budget (12 evaluations a
+    rotation: two translation starts of 5 ICP iterations and a score each), its ``cover_keep`` best distinct candidates are refined by ``refine_steps``
     Levenberg-Marquardt steps and seed the EA, which gets the rest of the budget. The cover runs
     when the default search box and the image encoding are used and the budget buys at least
-    200 rotations. ``visible_only``: the robust fitness' model-to-image term counts only the
-    model points facing the camera (see :func:`agents.skills.evopose_problem.hull_visibility`).
+    200 rotations (10 000 evaluations buy 500; a tracker's 2 000-evaluation frames use the EA
+    alone). ``visible_only``: the robust fitness' model-to-image term counts only the
+    model points facing the camera (see :func:`agents.skills.evopose_problem.hull_visibility`);
+    ``None`` (default): in the global stage (cover scores, seeded EA, final ranking) but not in
+    the plain EA or tracking frames, each as measured.
     ``final_select``: how the global stage ranks its refined candidates and the EA's best at
     the end — ``"mutual"`` (:func:`agents.skills.evopose_problem.mutual_fitness`, one-to-one
-    matches only) or ``"robust"`` (the search fitness). The cover and ``visible_only`` are
-    off by default for now: see :mod:`agents.skills.evopose_cover` for what they
+    matches only) or ``"robust"`` (the search fitness). The global stage is the default since
+    issue 15: see the module docstring and :mod:`agents.skills.evopose_cover` for what it
     measured and what still fails."""
 
     pop_size: int = 50

@@ -30,19 +30,31 @@ ones). On the noisy cube of
 the covered search with the robust ranking ends 44 degrees off; with the mutual ranking 0.9
 degrees off.
 
-Still not the default (``EvoPoseConfig.cover_rotations = 0``): on the clean scenes (no
-missing points, no false positives) the plain EA solves 78 % against the covered search's
-61 %, and the issue's targets (90 % of the solvePnP-solvable scenes, 95 % of the clean ones)
-are far off for both; most remaining failures are search failures (the truth's basin is not
-among the refined candidates), the bar worst. See BENCHMARKS.md (EvoPose) for the peers.
+Up to here the stage stayed opt-in: on the clean scenes the plain EA solved 78 % against its
+61 %. Issue 15's diagnosis (same 108 scenes): 27 of its 30 failures were search failures (the
+truth scores better than the answer under the robust and the mutual fitness), not flips; the
+truth's basin was not among the candidates because the per-rotation translation was wrong.
+It lost all 4 clean bar scenes: the scale start (median distance to the image median) falls
+in one of the bar's two clusters of corners and starts 10-20 times too far, and 4 ICP
+iterations never recover. With false positives the first ICP radius (half the image extent)
+admitted them and the scale stayed 50-90 % off even at the cover rotation nearest the truth.
+Now every rotation gets two starts (:func:`_initial_scales`: the median start and a median
+pairwise-distance start) and the ICP radius starts at each start's own image spread and
+shrinks by ``ICP_DECAY`` = 0.6 over ``ICP_ITERS`` = 5 iterations. Measured (solvePnP-solvable /
+clean scenes, ``cover_share`` 0.6): two starts alone 72 % / 83 % (bar 36 % -> 56 %); with
+the new radius schedule 83-85 % / 83 % (radius 2x spread: 77 %; decay 0.25: 79 %; 4 starts
+with 0.6x scales: no better, 74 %). Scores vary by 2-4 scenes between such settings, so
+the last digits are noise. This is the default now. Of the remaining failures on solvable
+scenes nearly all are still search failures: the satellite with one false positive per corner
+(translation 70-90 % off) and the bar with missing corners.
 
 - :func:`so3_cover` ``(n)``: ``n`` rotations spread uniformly over SO(3), a super-Fibonacci
   spiral (Alexa, CVPR 2022) — deterministic, no clustering at the poles as Euler grids have.
-- :func:`cover_candidates`: for each rotation, the weak-perspective translation (image
-  position of the object origin and scale ``f / Tz``) fitted by a few iterations of trimmed
-  2-D ICP in closed form (both directions, truncation shrinking from half the image points'
-  extent), vectorised over all rotations; one iteration costs about one fitness evaluation per
-  rotation.
+- :func:`cover_candidates`: for each rotation and each of the two starts, the weak-perspective
+  translation (image position of the object origin and scale ``f / Tz``) fitted by
+  ``ICP_ITERS`` iterations of trimmed 2-D ICP in closed form (both directions, truncation
+  shrinking from the start's image spread), vectorised over all rotations and starts; one
+  iteration costs about one fitness evaluation per rotation and start.
 - :func:`distinct` keeps the best candidates at least ``min_deg`` apart in rotation.
 - :func:`refine_batch`: Levenberg-Marquardt on all kept candidates at once, minimising
   ``sum min(d, tau)^2`` over image-to-model and model-to-image nearest pairs with ``tau``
