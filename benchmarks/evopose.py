@@ -134,13 +134,19 @@ def carried_rows(path, methods, scenes) -> dict:
     scenes in the same order (for peers whose code did not change, on a slow machine)."""
     import json
 
-    old = json.loads(Path(path).read_text())["grid"]
+    whole = json.loads(Path(path).read_text())
+    old = whole["grid"]
+    if "carried" in old:  # rows that were themselves carried keep their first origin
+        origin = old["carried"]
+    else:
+        origin = {}
     out = {}
     for mth in methods:
         rr = old["methods"][mth]["rows"]
         if [tuple(r[k] for k in _ROW_KEYS) for r in rr] != [tuple(s[k] for k in _ROW_KEYS) for s in scenes]:
             raise ValueError(f"{path}: {mth}'s rows are not the scenes of this run")
-        out[mth] = {"rows": rr, "config": old["configs"][mth], "from": f"{path} ({old.get('date', '?')})"}
+        out[mth] = {"rows": rr, "config": old["configs"][mth],
+                    "from": origin.get(mth, f"run of {whole.get('date', '?')} ({Path(path).name})")}
     return out
 
 

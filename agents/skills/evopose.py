@@ -46,21 +46,22 @@ Choices (the seed does not fix them):
   distinct candidates refined by batched Levenberg-Marquardt, the EA seeded with them, the
   final pose ranked by the one-to-one ``mutual`` fitness (:mod:`agents.skills.evopose_cover`).
   Why, measured on the 108 ``pose_grid`` scenes of seed 0 (10 000 evaluations, 2-core VM):
-  the failures were *search* failures, not fitness or selection ones, and mostly not 180-degree
-  flips. Of the plain EA's 56 failures (scenes with >= 3 points), the truth scores better than
-  the returned pose under the robust fitness in 52 (rotation errors 4-107 degrees, median
-  ~50); of the old covered search's 30, in 27. So a different final selection or a
-  false-positive-tolerant score could not fix them, and, the errors being 4-117 degrees
-  rather than ~180, neither 180-degree flips about the principal axes (not tried); getting the
-  right basin among the cover's candidates did. The old stage lost all four clean
+  the failures were *search* failures, not fitness or selection ones, and not 180-degree
+  flips. Of the plain EA's 57 failures on scenes solvePnP (true correspondences) solves, the
+  truth scores better than the returned pose under its search fitness in 51 (under the mutual
+  fitness in 55); of the old covered search's 31, in 27 (29). All failures were 4-117 degrees
+  off (medians 54 and 63), none >= 150. So a different final selection or a
+  false-positive-tolerant score could fix few of them, and 180-degree flips about the
+  principal axes none (not tried); getting the right basin among the cover's candidates did. The old stage lost all four clean
   bar scenes: its scale start (median distance to the image median) measures one of the bar's
   two clusters of corners and started 10-20 times too far; with false positives its first ICP
   radius (half the image extent) let them pull the scale (translations 50-90 % off even at the
-  nearest cover rotation). A second start per rotation (median pairwise distances) and an ICP
-  radius starting at each start's own spread, shrinking by 0.6 over 5 iterations, raised the
-  stage from 66 % to ~83 % of the scenes solvePnP solves and from 61 % to 83 % of the clean
-  ones (the plain EA: 38 % and 78 %), at ~0.2 s CPU a solve on the loaded VM — so it is the
-  default. See BENCHMARKS.md (EvoPose) for the figures and what is still missing.
+  nearest cover rotation). Two starts per rotation (median pairwise distances, and the
+  densest half of the image points) and an ICP radius starting at each start's own spread,
+  shrinking by 0.6 over 5 iterations, raised the stage from 66 % to 87 % of the scenes
+  solvePnP solves and from 61 % to 83 % of the clean ones (the plain EA: 38 % and 78 %; on
+  seed 1, not used to choose: 87 % / 83 %), at ~0.2 s CPU a solve on the loaded VM, 0.6x the
+  plain EA's — so it is the default. See BENCHMARKS.md (EvoPose) for the figures and what is still missing.
 """
 
 from __future__ import annotations
@@ -106,8 +107,10 @@ class EvoPoseConfig:
     mutation step in tracking frames (fraction of each gene's range); ``inlier_px``: match radius for
     confidence and polish. ``cover_rotations``: the most rotations of the global stage's SO(3)
     cover (:mod:`agents.skills.evopose_cover`; 0: no cover, the EA alone from a random
-    population); the cover gets at most ``cover_share`` of the budget (12 evaluations a
-    rotation: two translation starts of 5 ICP iterations and a score each), its ``cover_keep`` best distinct candidates are refined by ``refine_steps``
+    population); the cover gets at most ``cover_share`` of the budget (6 evaluations a
+    rotation and translation start: 5 ICP iterations and a score); ``cover_starts``: the
+    translation starts per rotation (:func:`agents.skills.evopose_cover._initial_scales`;
+    default ``"bc"``, pairwise and dense starts: 12 evaluations a rotation); its ``cover_keep`` best distinct candidates are refined by ``refine_steps``
     Levenberg-Marquardt steps and seed the EA, which gets the rest of the budget. The cover runs
     when the default search box and the image encoding are used and the budget buys at least
     200 rotations (10 000 evaluations buy 500; a tracker's 2 000-evaluation frames use the EA
@@ -142,6 +145,7 @@ class EvoPoseConfig:
     cover_rotations: int = 2000
     visible_only: bool | None = None
     cover_share: float = 0.6
+    cover_starts: str = "bc"
     cover_keep: int = 60
     refine_steps: int = 8
     final_select: str = "mutual"
@@ -178,6 +182,9 @@ class EvoPoseConfig:
         if self.cover_rotations < 0 or self.cover_keep < 1 or self.refine_steps < 1:
             raise ValueError("need cover_rotations >= 0, cover_keep >= 1 and refine_steps >= 1, got "
                              f"{self.cover_rotations}, {self.cover_keep}, {self.refine_steps}")
+        if not self.cover_starts or set(self.cover_starts) - set("abc") or \
+                len(set(self.cover_starts)) != len(self.cover_starts):
+            raise ValueError(f"cover_starts must be distinct letters of 'abc', got {self.cover_starts!r}")
         if not 0 < self.cover_share < 1:
             raise ValueError(f"cover_share must be in (0, 1), got {self.cover_share}")
         if self.final_select not in ("robust", "mutual"):
@@ -373,10 +380,11 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
     to_s = None
     if cfg.encoding == "image" and bounds is None:
         b, to_s = _image_encoding(image, K, b)
-    n_rot = min(cfg.cover_rotations, int(cfg.cover_share * budget) // _COVER_EVALS)
+    per_rot = _COVER_EVALS * len(cfg.cover_starts)
+    n_rot = min(cfg.cover_rotations, int(cfg.cover_share * budget) // per_rot)
     # the refinement costs at most 11 evaluations a candidate and step (7 for the Jacobian, up
     # to 4 damped tries); the budget is never exceeded
-    keep = min(cfg.cover_keep, (budget - n_rot * _COVER_EVALS - 1) // (11 * cfg.refine_steps + 1))
+    keep = min(cfg.cover_keep, (budget - n_rot * per_rot - 1) // (11 * cfg.refine_steps + 1))
     if bounds is None and cfg.encoding == "image" and n_rot >= 200 and keep >= 5:
         return _solve_with_cover(model, image, K, replace(cfg, cover_keep=int(keep)), int(budget),
                                  n_rot, b, to_s, rng, t0)
@@ -413,8 +421,7 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
 
 from agents.skills.evopose_cover import ICP_ITERS as _COVER_ICP  # noqa: E402
 
-# ICP iterations and the scoring for each of the two translation starts, per cover rotation
-_COVER_EVALS = 2 * (_COVER_ICP + 1)
+_COVER_EVALS = _COVER_ICP + 1  # per rotation and translation start: ICP iterations and the score
 
 
 def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: int, g, to_s, rng,
@@ -424,7 +431,7 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     from agents.skills.evopose_cover import cover_candidates, distinct, refine_batch
     from agents.skills.evopose_problem import robust_fitness
 
-    cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP)
+    cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP, cfg.cover_starts)
     ext = float(np.linalg.norm(image.max(axis=0) - image.min(axis=0)))
     tau = max(0.1 * ext, cfg.tau_end)
     fc = robust_fitness(cand, model, image, K, tau, cfg.w_model, _visible(cfg, True))

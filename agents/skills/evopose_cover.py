@@ -31,22 +31,29 @@ the covered search with the robust ranking ends 44 degrees off; with the mutual 
 degrees off.
 
 Up to here the stage stayed opt-in: on the clean scenes the plain EA solved 78 % against its
-61 %. Issue 15's diagnosis (same 108 scenes): 27 of its 30 failures were search failures (the
-truth scores better than the answer under the robust and the mutual fitness), not flips; the
+61 %. Issue 15's diagnosis (same 108 scenes): of its 31 failures on scenes solvePnP solves, 27 were
+search failures (the truth scores better than the answer under the robust fitness; 29 under
+the mutual one), none a flip (all 4-117 degrees off); the
 truth's basin was not among the candidates because the per-rotation translation was wrong.
 It lost all 4 clean bar scenes: the scale start (median distance to the image median) falls
 in one of the bar's two clusters of corners and starts 10-20 times too far, and 4 ICP
 iterations never recover. With false positives the first ICP radius (half the image extent)
 admitted them and the scale stayed 50-90 % off even at the cover rotation nearest the truth.
-Now every rotation gets two starts (:func:`_initial_scales`: the median start and a median
-pairwise-distance start) and the ICP radius starts at each start's own image spread and
-shrinks by ``ICP_DECAY`` = 0.6 over ``ICP_ITERS`` = 5 iterations. Measured (solvePnP-solvable /
-clean scenes, ``cover_share`` 0.6): two starts alone 72 % / 83 % (bar 36 % -> 56 %); with
-the new radius schedule 83-85 % / 83 % (radius 2x spread: 77 %; decay 0.25: 79 %; 4 starts
-with 0.6x scales: no better, 74 %). Scores vary by 2-4 scenes between such settings, so
-the last digits are noise. This is the default now. Of the remaining failures on solvable
-scenes nearly all are still search failures: the satellite with one false positive per corner
-(translation 70-90 % off) and the bar with missing corners.
+Now every rotation gets two translation starts (:func:`_initial_scales`) and the ICP radius
+starts at each start's own image spread and shrinks by ``ICP_DECAY`` = 0.6 over
+``ICP_ITERS`` = 5 iterations. Measured (solvePnP-solvable / clean scenes, ``cover_share``
+0.6, 10 000 evaluations): the old median start plus a pairwise start (``"ab"``) 72 % / 83 %
+(bar 36 % -> 56 %); with the new radius schedule 83 % / 83 % (radius 2x spread: 77 %; decay
+0.25: 79 %; four starts with 0.6x scales: 74 %). With false positives both starts' spreads
+are inflated (the satellite with one false positive per corner: translation 70-90 % off even
+at the nearest rotation, satellite 72 %); a start from the densest half of the image points
+(``c``) fixes that (satellite 86-92 %), but three starts leave only 333 rotations and the cube
+and bar lose (``"abc"`` 84-86 % / 72-78 %). ``"bc"``, the default, keeps 500 rotations: seed
+0 87 % / 83 % (cube 92 %, satellite 89 %, bar 56 %), and on seed 1's 108 scenes, not used to
+choose, 87 % / 83 % against 78 % / 83 % for ``"ab"``. Scores vary by 2-4 scenes between
+nearby settings, so single points are noise. Of the remaining failures on solvable scenes
+nearly all are still search failures (the truth scores better than the answer): the bar with
+missing corners or 2 px noise, and the cube with missing corners and false positives.
 
 - :func:`so3_cover` ``(n)``: ``n`` rotations spread uniformly over SO(3), a super-Fibonacci
   spiral (Alexa, CVPR 2022) — deterministic, no clustering at the poles as Euler grids have.
@@ -86,14 +93,16 @@ def so3_cover(n: int) -> np.ndarray:
     return Rotation.from_quat(q).as_matrix()
 
 
-def _initial_scales(model_xy: np.ndarray, image: np.ndarray) -> np.ndarray:
-    """The two weak-perspective starts per rotation, ``(2, N, 3)`` rows ``(cu, cv, s)``: the
-    image centre and px-per-metre scale, and the image spread (px) each start measured, from (a) the median distance to the image points'
-    median against the same statistic of the rotated model, and (b) the median pairwise
-    distance of the image points against that of the rotated model, centred on the median.
-    (a) is the better start for compact models with false positives; (b) for a thin model whose
-    points form two clusters (the bar: (a) then measures one cluster and starts 10-20 times
-    too far away)."""
+def _initial_scales(model_xy: np.ndarray, image: np.ndarray, starts: str = "ab"):
+    """The weak-perspective starts per rotation, ``(len(starts), N, 3)`` rows ``(cu, cv, s)``
+    (image centre, px per metre), and the image spread (px) each start measured. ``starts``
+    picks from: ``a``, the median distance to the image points' median against the same
+    statistic of the rotated model; ``b``, the median pairwise distance of the image points
+    against that of the rotated model, centred on the median; ``c``, the densest half of the
+    image points (around the point whose ``ceil(P/2)``-th neighbour is nearest) against ``a``'s
+    model statistic. ``a`` is the better start for compact models, ``b`` for a thin model whose
+    points form two clusters (the bar: ``a`` then measures one cluster and starts 10-20 times
+    too far away), ``c`` where false positives inflate the others' spread."""
     n = len(model_xy)
     c0 = np.median(image, axis=0)
     ext_img = np.median(np.linalg.norm(image - c0, axis=1)) + 1.0
@@ -102,11 +111,27 @@ def _initial_scales(model_xy: np.ndarray, image: np.ndarray) -> np.ndarray:
     pair_img = np.median(np.linalg.norm(image[:, None] - image[None], axis=-1)[iu]) + 1.0
     ju = np.triu_indices(model_xy.shape[1], 1)
     pair_mod = np.median(np.linalg.norm(model_xy[:, ju[0]] - model_xy[:, ju[1]], axis=-1), axis=1)
-    out = np.empty((2, n, 3))
-    out[:, :, :2] = c0
-    out[0, :, 2] = ext_img / np.maximum(ext_mod, 1e-9)
-    out[1, :, 2] = pair_img / np.maximum(pair_mod, 1e-9)
-    return out, np.repeat([ext_img, pair_img], n)
+    which = starts
+    rows, spreads = [], []
+    if "a" in which:
+        rows.append(np.column_stack([np.repeat(c0[None], n, 0), ext_img / np.maximum(ext_mod, 1e-9)]))
+        spreads.append(ext_img)
+    if "b" in which:
+        rows.append(np.column_stack([np.repeat(c0[None], n, 0), pair_img / np.maximum(pair_mod, 1e-9)]))
+        spreads.append(pair_img)
+    if "c" in which:
+        # the densest half of the image points: around the point whose ceil(P/2)-th neighbour is
+        # nearest (false positives are at most as many as the seen corners on pose_grid)
+        D = np.linalg.norm(image[:, None] - image[None], axis=-1)
+        k = max(1, int(np.ceil(len(image) / 2)) - 1)
+        r = np.sort(D, axis=1)[:, k]
+        i0 = int(np.argmin(r))
+        near = D[i0] <= r[i0]
+        cd = np.median(image[near], axis=0)
+        sp = np.median(np.linalg.norm(image[near] - cd, axis=1)) + 1.0
+        rows.append(np.column_stack([np.repeat(cd[None], n, 0), sp / np.maximum(ext_mod, 1e-9)]))
+        spreads.append(sp)
+    return np.stack(rows), np.repeat(spreads, n)
 
 
 #: ICP iterations per start, the first trimming radius (in units of the image points' median
@@ -117,15 +142,19 @@ ICP_TAU0 = 1.0
 ICP_DECAY = 0.6
 
 
-def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS) -> tuple[np.ndarray, int]:
-    """Chromosomes (2 n_rot, 6) — each cover rotation with the translation fitted from each of
-    the two starts of :func:`_initial_scales` — and the evaluations spent (``2 n_rot iters``)."""
+def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS,
+                     starts: str = "bc") -> tuple[np.ndarray, int]:
+    """Chromosomes (S n_rot, 6) — each cover rotation with the translation fitted from each of
+    the S = ``len(starts)`` starts of :func:`_initial_scales`, start by start — and the
+    evaluations spent (``S n_rot iters``)."""
+    if not starts or set(starts) - set("abc") or len(set(starts)) != len(starts):
+        raise ValueError(f"starts must be distinct letters of 'abc', got {starts!r}")
     Rm0 = so3_cover(n_rot)
     Y0 = np.einsum("nij,mj->nmi", Rm0, model)[..., :2]  # rotated model, metres, (N, M, 2)
     f = 0.5 * (K[0, 0] + K[1, 1])
-    starts, spread = _initial_scales(Y0, image)
-    Rm = np.concatenate([Rm0, Rm0])
-    Y = np.concatenate([Y0, Y0])
+    starts, spread = _initial_scales(Y0, image, starts)
+    Rm = np.concatenate([Rm0] * len(starts))
+    Y = np.concatenate([Y0] * len(starts))
     c = starts[:, :, :2].reshape(-1, 2)
     s = starts[:, :, 2].reshape(-1)
     n_rot2 = len(Rm)

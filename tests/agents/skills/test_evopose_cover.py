@@ -85,8 +85,21 @@ def test_cover_candidates_hold_two_translation_starts_per_rotation():
     from agents.skills.evopose_scenes import bar
 
     K, R, sc = _scene(bar(), 101, [0.05, -0.03, 1.6], 0.0)
-    X, ev = cover_candidates(bar().points, sc.image_points, K, 300)
+    X, ev = cover_candidates(bar().points, sc.image_points, K, 300, starts="ab")
     assert X.shape == (600, 6) and ev == 600 * ICP_ITERS
     np.testing.assert_allclose(X[:300, 3:], X[300:, 3:])  # same rotations, two translations
     # the pairwise start is the one that finds the bar's depth
     assert np.median(np.abs(X[300:, 2] / 1.6 - 1)) < np.median(np.abs(X[:300, 2] / 1.6 - 1))
+
+
+def test_dense_start_and_bad_starts():
+    from agents.skills.evopose_cover import cover_candidates
+    import pytest
+
+    K, R, sc = _scene(cube(1.0), 103, [0.2, 0.1, 6.0], 1.0)
+    X, ev = cover_candidates(cube(1.0).points, sc.image_points, K, 100, starts="abc")
+    assert X.shape == (300, 6)
+    with pytest.raises(ValueError, match="starts"):
+        cover_candidates(cube(1.0).points, sc.image_points, K, 100, starts="ad")
+    with pytest.raises(ValueError, match="cover_starts"):
+        EvoPoseConfig(cover_starts="aa")
