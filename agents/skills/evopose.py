@@ -41,6 +41,27 @@ Choices (the seed does not fix them):
   ``confidence = clip((n - 3) / (m - 3), 0, 1)``: any 3 points can be fitted by some pose, so
   only matches beyond 3 are evidence. Below ``min_confidence`` the result carries the flag
   ``"low_confidence"`` (an image of false positives only gives such a result).
+- **Global stage (default, issue 15)**: a uniform SO(3) cover (500 rotations for 10 000
+  evaluations) with two weak-perspective translation starts per rotation, the 60 best
+  distinct candidates refined by batched Levenberg-Marquardt, the EA seeded with them, the
+  final pose ranked by the one-to-one ``mutual`` fitness (:mod:`agents.skills.evopose_cover`).
+  Why, measured on the 108 ``pose_grid`` scenes of seed 0 (10 000 evaluations, 2-core VM):
+  the failures were *search* failures, not fitness or selection ones, and not 180-degree
+  flips. Of the plain EA's 57 failures on scenes solvePnP (true correspondences) solves, the
+  truth scores better than the returned pose under its search fitness in 51 (under the mutual
+  fitness in 55); of the old covered search's 31, in 27 (29). All failures were 4-117 degrees
+  off (medians 54 and 63), none >= 150. So a different final selection or a
+  false-positive-tolerant score could fix few of them, and 180-degree flips about the
+  principal axes none (not tried); getting the right basin among the cover's candidates did. The old stage lost all four clean
+  bar scenes: its scale start (median distance to the image median) measures one of the bar's
+  two clusters of corners and started 10-20 times too far; with false positives its first ICP
+  radius (half the image extent) let them pull the scale (translations 50-90 % off even at the
+  nearest cover rotation). Two starts per rotation (median pairwise distances, and the
+  densest half of the image points) and an ICP radius starting at each start's own spread,
+  shrinking by 0.6 over 5 iterations, raised the stage from 66 % to 87 % of the scenes
+  solvePnP solves and from 61 % to 83 % of the clean ones (the plain EA: 38 % and 78 %; on
+  seed 1, not used to choose: 87 % / 83 %), at ~0.2 s CPU a solve on the loaded VM, 0.6x the
+  plain EA's — so it is the default. See BENCHMARKS.md (EvoPose) for the figures and what is still missing.
 """
 
 from __future__ import annotations
@@ -86,16 +107,21 @@ class EvoPoseConfig:
     mutation step in tracking frames (fraction of each gene's range); ``inlier_px``: match radius for
     confidence and polish. ``cover_rotations``: the most rotations of the global stage's SO(3)
     cover (:mod:`agents.skills.evopose_cover`; 0: no cover, the EA alone from a random
-    population); the cover gets at most ``cover_share`` of the budget (5 evaluations a
-    rotation), its ``cover_keep`` best distinct candidates are refined by ``refine_steps``
+    population); the cover gets at most ``cover_share`` of the budget (6 evaluations a
+    rotation and translation start: 5 ICP iterations and a score); ``cover_starts``: the
+    translation starts per rotation (:func:`agents.skills.evopose_cover._initial_scales`;
+    default ``"bc"``, pairwise and dense starts: 12 evaluations a rotation); its ``cover_keep`` best distinct candidates are refined by ``refine_steps``
     Levenberg-Marquardt steps and seed the EA, which gets the rest of the budget. The cover runs
     when the default search box and the image encoding are used and the budget buys at least
-    200 rotations. ``visible_only``: the robust fitness' model-to-image term counts only the
-    model points facing the camera (see :func:`agents.skills.evopose_problem.hull_visibility`).
+    200 rotations (10 000 evaluations buy 500; a tracker's 2 000-evaluation frames use the EA
+    alone). ``visible_only``: the robust fitness' model-to-image term counts only the
+    model points facing the camera (see :func:`agents.skills.evopose_problem.hull_visibility`);
+    ``None`` (default): in the global stage (cover scores, seeded EA, final ranking) but not in
+    the plain EA or tracking frames, each as measured.
     ``final_select``: how the global stage ranks its refined candidates and the EA's best at
     the end — ``"mutual"`` (:func:`agents.skills.evopose_problem.mutual_fitness`, one-to-one
-    matches only) or ``"robust"`` (the search fitness). The cover and ``visible_only`` are
-    off by default for now: see :mod:`agents.skills.evopose_cover` for what they
+    matches only) or ``"robust"`` (the search fitness). The global stage is the default since
+    issue 15: see the module docstring and :mod:`agents.skills.evopose_cover` for what it
     measured and what still fails."""
 
     pop_size: int = 50
@@ -116,9 +142,10 @@ class EvoPoseConfig:
     polish: bool = True
     min_confidence: float = 0.5
     backend: str = "numpy"
-    cover_rotations: int = 0
-    visible_only: bool = False
-    cover_share: float = 0.5
+    cover_rotations: int = 2000
+    visible_only: bool | None = None
+    cover_share: float = 0.6
+    cover_starts: str = "bc"
     cover_keep: int = 60
     refine_steps: int = 8
     final_select: str = "mutual"
@@ -155,6 +182,9 @@ class EvoPoseConfig:
         if self.cover_rotations < 0 or self.cover_keep < 1 or self.refine_steps < 1:
             raise ValueError("need cover_rotations >= 0, cover_keep >= 1 and refine_steps >= 1, got "
                              f"{self.cover_rotations}, {self.cover_keep}, {self.refine_steps}")
+        if not self.cover_starts or set(self.cover_starts) - set("abc") or \
+                len(set(self.cover_starts)) != len(self.cover_starts):
+            raise ValueError(f"cover_starts must be distinct letters of 'abc', got {self.cover_starts!r}")
         if not 0 < self.cover_share < 1:
             raise ValueError(f"cover_share must be in (0, 1), got {self.cover_share}")
         if self.final_select not in ("robust", "mutual"):
@@ -313,9 +343,14 @@ def _tau_start(cfg: EvoPoseConfig, image: np.ndarray) -> float:
     return max(2.0 * ext, cfg.tau_end)
 
 
-def _problem(model, image, K, cfg: EvoPoseConfig, tau_start: float) -> PoseProblem:
+def _visible(cfg: EvoPoseConfig, stage: bool) -> bool:
+    """``cfg.visible_only``, where ``None`` means: on in the global stage, off elsewhere."""
+    return stage if cfg.visible_only is None else bool(cfg.visible_only)
+
+
+def _problem(model, image, K, cfg: EvoPoseConfig, tau_start: float, stage: bool = False) -> PoseProblem:
     return PoseProblem(model, image, K, robust=cfg.robust, tau_start=tau_start, tau_end=cfg.tau_end,
-                       w_model=cfg.w_model, backend=cfg.backend, visible_only=cfg.visible_only)
+                       w_model=cfg.w_model, backend=cfg.backend, visible_only=_visible(cfg, stage))
 
 
 # -------------------------------------------------------------------------------- static
@@ -345,10 +380,11 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
     to_s = None
     if cfg.encoding == "image" and bounds is None:
         b, to_s = _image_encoding(image, K, b)
-    n_rot = min(cfg.cover_rotations, int(cfg.cover_share * budget) // _COVER_EVALS)
+    per_rot = _COVER_EVALS * len(cfg.cover_starts)
+    n_rot = min(cfg.cover_rotations, int(cfg.cover_share * budget) // per_rot)
     # the refinement costs at most 11 evaluations a candidate and step (7 for the Jacobian, up
     # to 4 damped tries); the budget is never exceeded
-    keep = min(cfg.cover_keep, (budget - n_rot * _COVER_EVALS - 1) // (11 * cfg.refine_steps + 1))
+    keep = min(cfg.cover_keep, (budget - n_rot * per_rot - 1) // (11 * cfg.refine_steps + 1))
     if bounds is None and cfg.encoding == "image" and n_rot >= 200 and keep >= 5:
         return _solve_with_cover(model, image, K, replace(cfg, cover_keep=int(keep)), int(budget),
                                  n_rot, b, to_s, rng, t0)
@@ -383,8 +419,9 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
     return res
 
 
-_COVER_ICP = 4
-_COVER_EVALS = _COVER_ICP + 1  # ICP iterations and the scoring, per cover rotation
+from agents.skills.evopose_cover import ICP_ITERS as _COVER_ICP  # noqa: E402
+
+_COVER_EVALS = _COVER_ICP + 1  # per rotation and translation start: ICP iterations and the score
 
 
 def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: int, g, to_s, rng,
@@ -394,15 +431,15 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     from agents.skills.evopose_cover import cover_candidates, distinct, refine_batch
     from agents.skills.evopose_problem import robust_fitness
 
-    cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP)
+    cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP, cfg.cover_starts)
     ext = float(np.linalg.norm(image.max(axis=0) - image.min(axis=0)))
     tau = max(0.1 * ext, cfg.tau_end)
-    fc = robust_fitness(cand, model, image, K, tau, cfg.w_model, cfg.visible_only)
-    evals += n_rot
+    fc = robust_fitness(cand, model, image, K, tau, cfg.w_model, _visible(cfg, True))
+    evals += len(cand)
     keep = distinct(cand, fc, cfg.cover_keep)
     X, e = refine_batch(cand[keep], model, image, K, np.geomspace(tau, cfg.tau_end, cfg.refine_steps))
     evals += e
-    prob = _problem(model, image, K, cfg, max(3.0 * cfg.tau_end, cfg.tau_end))
+    prob = _problem(model, image, K, cfg, max(3.0 * cfg.tau_end, cfg.tau_end), stage=True)
     f = prob.evaluate(X, 1.0)
     evals += len(X)
     best_s, best_f = X[int(np.argmin(f))].copy(), float(f.min())
@@ -433,7 +470,7 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     if cfg.final_select == "mutual":
         from agents.skills.evopose_problem import mutual_fitness
 
-        fm = mutual_fitness(X, model, image, K, cfg.tau_end, cfg.visible_only)
+        fm = mutual_fitness(X, model, image, K, cfg.tau_end, _visible(cfg, True))
         evals += len(X)
         best_s = X[int(np.argmin(fm))].copy()
     res = _finish(best_s, model, image, K, cfg, evals, t0)
