@@ -68,6 +68,13 @@ detection, measured on 2026-12-19 (seeds 0-2 each, 2-core VM):
   miscarried matings). With 12 sources of 0.45 m (12 % of the floor), 0.15 J per J and
   mating at 40 J with 30 % of each parent's energy the world holds 25-38 robots over the
   first 240 s (the organ bank's 40 heads bound it), energy deaths still the commonest.
+  A pilot of 5 seeds x 300 simulated s (``--set ticks=9000``; not the hour the config asks
+  for; ``benchmarks/results/ecosystem_evolution_pilot.json``): 64 births a seed with
+  selection, 38 in the control (random matings at the evolution arm's rate, more of them
+  miscarried); ``newborn_speed_gain`` 1.06 [0.43, 1.69] against the control's 1.00 [0.46,
+  1.54], per-seed difference 0.06 [-0.83, 0.94]: no evidence either way at this length.
+  Intake per robot is higher with selection (0.4-0.6 against 0.2-0.35 J/s), as it must be
+  where the control has no death of hunger.
 """
 
 from experiments.kinds.ecosystem.plots import plot
