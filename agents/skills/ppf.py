@@ -276,7 +276,7 @@ class PPFMatcher:
                  screen_icp: int = 3, unexplained_weight: float = 2.0,
                  edge_weight: float = 3.0, segment_weight: float = 1.0,
                  probe_radius: float = 0.15, occlusion_icp: bool = True,
-                 n_prescreen: int = 256, n_extra: int = 32) -> None:
+                 n_prescreen: int = 256, n_extra: int = 32, workers: int = -1) -> None:
         for name, val in (("sampling_step", sampling_step), ("distance_step", distance_step)):
             if not 0 < val < 1:
                 raise ValueError(f"{name} must be in (0, 1) (a fraction of the model diameter), "
@@ -324,6 +324,10 @@ class PPFMatcher:
                              f"{n_extra}")
         self.n_prescreen = int(n_prescreen)
         self.n_extra = int(n_extra)
+        if not isinstance(workers, (int, np.integer)) or workers == 0 or workers < -1:
+            raise ValueError(f"workers must be -1 (every core) or a positive integer, got "
+                             f"{workers!r}")
+        self.workers = int(workers)
         self._segment_cache: tuple | None = None
         self.diameter: float | None = None
         self._m: _Model | None = None
@@ -529,8 +533,7 @@ class PPFMatcher:
             if self.screen_icp > 0:
                 cand = self._icp(cand, m.points, m.normals, sd, sdn, tree, view,
                                  self.screen_icp, rays)
-            sc = np.array([self._verify(V, sd, sdn, tree, view, rays, coarse=True)
-                           for V in cand])
+            sc = self._verify(cand, sd, sdn, tree, view, rays, coarse=True)
             keep = np.sort(np.argsort(-sc, kind="stable")[: self.n_refine])
             clusters = [clusters[i] for i in keep]
         results: list[tuple[np.ndarray, float]] = []
@@ -545,12 +548,13 @@ class PPFMatcher:
                                              if self.check_flips else [])])
         per = len(variants) // len(heads)
         coarse = self._icp(variants, m.points, m.normals, sd, sdn, tree, view, 5, rays)
-        scores = np.array([self._verify(V, sd, sdn, tree, view, rays) for V in coarse])
+        scores = self._verify(coarse, sd, sdn, tree, view, rays)
         best = coarse[np.arange(len(heads)) * per + scores.reshape(len(heads), per).argmax(1)]
         fine = self._icp(best, m.dense, m.dense_normals, sd, sdn, tree, view,
                          self.icp_iterations, rays)
-        for R, (_, votes) in zip(fine, heads):
-            support = self._verify(R, sd, sdn, tree, view, rays)
+        for R, support, (_, votes) in zip(fine, self._verify(fine, sd, sdn, tree, view, rays),
+                                          heads):
+            support = float(support)
             # the vote factor only scales positive scores (a factor < 1 would raise a
             # negative one)
             results.append((R, support * (votes / top_votes) ** self.vote_weight
@@ -721,20 +725,25 @@ class PPFMatcher:
             h = h + 1 + int(rest[0])
         sums = np.bincount(label, weights=votes, minlength=len(heads))
         top = np.argsort(-sums, kind="stable")[: len(heads) if keep is None else keep]
-        out = []
-        for c in top:
-            mem = np.flatnonzero(label == c)
-            w = votes[mem]
-            tt = (t[mem] * w[:, None]).sum(axis=0) / w.sum()
-            q = Rotation.from_matrix(poses[mem, :3, :3]).as_quat()
-            q[np.einsum("ij,j->i", q, q[0]) < 0] *= -1
-            M = np.einsum("n,ni,nj->ij", w, q, q)
-            qa = np.linalg.eigh(M)[1][:, -1]
-            T = np.eye(4)
-            T[:3, :3] = Rotation.from_quat(qa).as_matrix()
-            T[:3, 3] = tt
-            out.append((T, float(w.sum())))
-        return out
+        # the returned clusters' vote-weighted mean poses, all at once: the mean translation,
+        # and the mean rotation as the top eigenvector of sum w q q^T (Markley et al. 2007;
+        # q q^T does not depend on the sign of q, so no hemisphere alignment is needed)
+        rank = np.full(len(heads), -1, dtype=np.int64)
+        rank[top] = np.arange(len(top))
+        sel = np.flatnonzero(rank[label] >= 0)
+        ri, w = rank[label[sel]], votes[sel]
+        k = len(top)
+        q = Rotation.from_matrix(poses[sel, :3, :3]).as_quat()
+        wq = w[:, None, None] * (q[:, :, None] * q[:, None, :])
+        M = np.stack([np.bincount(ri, weights=wq[:, i, j], minlength=k)
+                      for i in range(4) for j in range(4)], axis=1).reshape(k, 4, 4)
+        W = np.bincount(ri, weights=w, minlength=k)
+        tt = np.stack([np.bincount(ri, weights=w * t[sel, c], minlength=k)
+                       for c in range(3)], axis=1) / W[:, None]
+        T = np.tile(np.eye(4), (k, 1, 1))
+        T[:, :3, :3] = Rotation.from_quat(np.linalg.eigh(M)[1][:, :, -1]).as_matrix()
+        T[:, :3, 3] = tt
+        return [(T[c], float(W[c])) for c in range(k)]
 
     def _flips(self) -> list[np.ndarray]:
         """180-degree turns about the model's principal axes through its centroid."""
@@ -775,22 +784,24 @@ class PPFMatcher:
             facing = ((view - p) * pn).sum(axis=2) > 0
             vid = np.nonzero(facing)[0]
             src, nsrc = p[facing], pn[facing]
+            d, idx = tree.query(src, distance_upper_bound=radius, workers=self.workers)
+            ok = np.isfinite(d)
+            vid, src, nsrc, idx = vid[ok], src[ok], nsrc[ok], idx[ok]
             if rays is not None and self.occlusion_icp:
                 # drop model points hidden behind other scene surface: the scene point on
                 # their ray lies in front by more than the correspondence radius (else an
-                # occluder resting on the part pulls the pose towards itself)
+                # occluder resting on the part pulls the pose towards itself); only points
+                # with a correspondence need the test
                 dir_tree, ranges, ang = rays
                 v = src - view
                 r = np.sqrt(np.einsum("ij,ij->i", v, v))
-                dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang)
+                dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang,
+                                        workers=self.workers)
                 seen = np.isfinite(dd)
                 hid = np.zeros(len(src), dtype=bool)
                 hid[seen] = ranges[di[seen]] < r[seen] - max(radius, floor)
-                vid, src, nsrc = vid[~hid], src[~hid], nsrc[~hid]
-            d, idx = tree.query(src, distance_upper_bound=radius)
-            ok = np.isfinite(d)
-            vid, src, nsrc = vid[ok], src[ok], nsrc[ok]
-            dst, nrm = sd[idx[ok]], sdn[idx[ok]]
+                vid, src, nsrc, idx = vid[~hid], src[~hid], nsrc[~hid], idx[~hid]
+            dst, nrm = sd[idx], sdn[idx]
             agree = np.einsum("ij,ij->i", nsrc, nrm) > 0.5
             vid, src, dst, nrm = vid[agree], src[agree], dst[agree], nrm[agree]
             cnt = np.bincount(vid, minlength=len(av))
@@ -854,28 +865,40 @@ class PPFMatcher:
         facing = np.einsum("kij,kij->ki", n, view - p) > 0
         pid = np.nonzero(facing)[0]
         p, n = p[facing], n[facing]
-        d, idx = tree.query(p, distance_upper_bound=tol)
+        d, idx = tree.query(p, distance_upper_bound=tol, workers=self.workers)
         ok = np.isfinite(d)
         support = np.zeros(len(p), dtype=bool)
         support[ok] = np.einsum("ij,ij->i", n[ok], sdn[idx[ok]]) > np.cos(np.deg2rad(30))
-        dir_tree, ranges, ang = rays
-        v = p - view
-        r = np.sqrt(np.einsum("ij,ij->i", v, v))
-        dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang)
-        seen = np.isfinite(dd)
-        behind = np.zeros(len(p), dtype=bool)
-        front = np.zeros(len(p), dtype=bool)
-        behind[seen] = ranges[di[seen]] > r[seen] + 2 * tol
-        front[seen] = ranges[di[seen]] < r[seen] - 2 * tol
+        behind, front = self._ray_test(p, ~support, view, rays, 2 * tol)
         w = (support.astype(float) - self.unexplained_weight * (~support & ~front)
              - (behind & ~support))
         return np.bincount(pid, weights=w, minlength=len(T)) / len(m.points)
+
+    def _ray_test(self, p: np.ndarray, need: np.ndarray, view: np.ndarray,
+                  rays: tuple[cKDTree, np.ndarray, float], tol: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """For the points ``p[need]``: is the scene point seen along (nearly) the same ray
+        from ``view`` more than ``tol`` behind them, or more than ``tol`` in front? Two boolean
+        arrays over all of ``p`` (False where not ``need``: a supported point needs neither)."""
+        dir_tree, ranges, ang = rays
+        behind = np.zeros(len(p), dtype=bool)
+        front = np.zeros(len(p), dtype=bool)
+        ix = np.flatnonzero(need)
+        v = p[ix] - view
+        r = np.sqrt(np.einsum("ij,ij->i", v, v))
+        dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang,
+                                workers=self.workers)
+        seen = np.isfinite(dd)
+        behind[ix[seen]] = ranges[di[seen]] > r[seen] + tol
+        front[ix[seen]] = ranges[di[seen]] < r[seen] - tol
+        return behind, front
 
     def _segments(self, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Smooth surface segments of the scene cloud: connected components of the graph
         joining points within 1.6 sub-sampling steps whose normals agree within 20 degrees.
-        Returned as ``(label per point, point indices sorted by label, segment starts)``."""
+        Returned as ``(label per point, thinned member indices flat, their start and length
+        per segment, the thinning stride per segment)``."""
         pr = tree.query_pairs(0.8 * self.sampling_step * self.diameter, output_type="ndarray")
         ok = (np.einsum("ij,ij->i", sdn[pr[:, 0]], sdn[pr[:, 1]])
               > np.cos(np.deg2rad(20)))
@@ -884,12 +907,19 @@ class PPFMatcher:
                        shape=(len(sd), len(sd)))
         _, lab = connected_components(g, directed=False)
         order = np.argsort(lab, kind="stable")
-        starts = np.r_[0, np.cumsum(np.bincount(lab))]
-        return lab, order, starts
+        size = np.bincount(lab)
+        starts = np.r_[0, np.cumsum(size)]
+        # each segment's members thinned to about 400 points (a large one, the floor, would
+        # otherwise dominate the test); the thinned members stored flat, with start and length
+        stride = np.maximum(1, size // 400)
+        parts = [order[starts[g]:starts[g + 1]:stride[g]] for g in range(len(size))]
+        length = np.array([len(x) for x in parts], dtype=np.int64)
+        start = np.r_[0, np.cumsum(length)[:-1]].astype(np.int64)
+        return lab, np.concatenate(parts), start, length, stride
 
     def _verify(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree,
                 view: np.ndarray, rays: tuple[cKDTree, np.ndarray, float],
-                coarse: bool = False) -> float:
+                coarse: bool = False) -> float | np.ndarray:
         """Occlusion-aware score of pose ``T``, per model point (see the module docstring).
 
         A model point that faces the viewpoint is *supported* when a scene point lies within
@@ -905,58 +935,61 @@ class PPFMatcher:
         from the posed model. The score is ``(supported - unexplained_weight * unexplained
         - violations - edge_weight * edge hits - segment_weight * overrun) / model points``.
         ``coarse`` scores the voting cloud instead of the dense one (the screening pass).
+
+        ``T`` is one pose ``(4, 4)`` (a float is returned) or a batch ``(K, 4, 4)`` (an array):
+        a batch is scored in one KD-tree query per term, each pose exactly as alone.
         """
+        single = T.ndim == 2
+        T = np.asarray(T, float).reshape(-1, 4, 4)
+        K = len(T)
         m = self._m
         tol = self.verify_distance * self.diameter
         mp, mn = (m.points, m.normals) if coarse else (m.dense, m.dense_normals)
         probes, host = m.probes[0] if coarse else m.probes[1]
-        p = mp @ T[:3, :3].T + T[:3, 3]
-        n = mn @ T[:3, :3].T
-        facing = np.einsum("ij,ij->i", n, view - p) > 0
-        fi = np.flatnonzero(facing)
-        p, n = p[fi], n[fi]
-        if len(p) == 0:
-            return 0.0
-        d, idx = tree.query(p, distance_upper_bound=tol)
+        R, t = T[:, :3, :3], T[:, :3, 3]
+        P = mp @ R.transpose(0, 2, 1) + t[:, None]
+        N = mn @ R.transpose(0, 2, 1)
+        kid, fi = np.nonzero(np.einsum("kij,kij->ki", N, view - P) > 0)   # sorted by pose
+        p, n = P[kid, fi], N[kid, fi]
+        d, idx = tree.query(p, distance_upper_bound=tol, workers=self.workers)
         ok = np.isfinite(d)
         support = np.zeros(len(p), dtype=bool)
         support[ok] = np.einsum("ij,ij->i", n[ok], sdn[idx[ok]]) > np.cos(np.deg2rad(30))
-        dir_tree, ranges, ang = rays
-        v = p - view
-        r = np.linalg.norm(v, axis=1)
-        dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang)
-        seen = np.isfinite(dd)
-        behind = np.zeros(len(p), dtype=bool)
-        front = np.zeros(len(p), dtype=bool)
-        behind[seen] = ranges[di[seen]] > r[seen] + 2 * tol
-        front[seen] = ranges[di[seen]] < r[seen] - 2 * tol
-        violate = behind & ~support
-        unexplained = ~support & ~front
-        score = (support.sum() - self.unexplained_weight * unexplained.sum() - violate.sum())
+        behind, front = self._ray_test(p, ~support, view, rays, 2 * tol)
+
+        def per_pose(x: np.ndarray, where: np.ndarray = kid) -> np.ndarray:
+            return np.bincount(where, weights=x.astype(float), minlength=K)
+
+        score = (per_pose(support) - self.unexplained_weight * per_pose(~support & ~front)
+                 - per_pose(behind & ~support))
         if self.edge_weight > 0 and len(probes):
-            sup_m = np.zeros(len(mp), dtype=bool)
-            sup_m[fi[support]] = True
-            hs = sup_m[host]
-            if hs.any():
-                q = probes[hs] @ T[:3, :3].T + T[:3, 3]
-                hn = mn[host[hs]] @ T[:3, :3].T
-                dq, iq = tree.query(q, distance_upper_bound=tol)
+            sup_m = np.zeros((K, len(mp)), dtype=bool)
+            sup_m[kid[support], fi[support]] = True
+            kk, jj = np.nonzero(sup_m[:, host])        # probes whose host point is supported
+            if len(kk):
+                q = np.einsum("ij,ikj->ik", probes[jj], R[kk]) + t[kk]
+                hn = np.einsum("ij,ikj->ik", mn[host[jj]], R[kk])
+                dq, iq = tree.query(q, distance_upper_bound=tol, workers=self.workers)
                 okq = np.isfinite(dq)
                 hits = np.einsum("ij,ij->i", hn[okq], sdn[iq[okq]]) > np.cos(np.deg2rad(25))
-                score -= self.edge_weight * hits.sum()
+                score -= self.edge_weight * per_pose(hits, kk[okq])
         if self.segment_weight > 0 and self._segment_cache is not None and support.any():
-            lab, order, starts = self._segment_cache
-            seg, cnt = np.unique(lab[idx[support]], return_counts=True)
-            seg = seg[cnt >= 5]
-            over = 0.0
-            for g in seg:
-                mem = order[starts[g]:starts[g + 1]]
-                stride = max(1, len(mem) // 400)      # a large segment (the floor) thinned
-                q = (sd[mem[::stride]] - T[:3, 3]) @ T[:3, :3]
-                dq, _ = m.dense_tree.query(q, distance_upper_bound=2 * tol)
-                over += stride * float(np.count_nonzero(~np.isfinite(dq)))
-            score -= self.segment_weight * over
-        return float(score) / len(mp)
+            lab, flat, start, length, stride = self._segment_cache
+            ns = len(start)
+            code, cnt = np.unique(kid[support] * ns + lab[idx[support]], return_counts=True)
+            code = code[cnt >= 5]                      # (pose, segment) it rests on
+            pk, pg = code // ns, code % ns
+            L = length[pg]
+            offs = np.arange(int(L.sum())) - np.repeat(np.cumsum(L) - L, L)
+            pts = flat[np.repeat(start[pg], L) + offs]
+            pose = np.repeat(pk, L)
+            q = np.einsum("ij,ijk->ik", sd[pts] - t[pose], R[pose])
+            dq, _ = m.dense_tree.query(q, distance_upper_bound=2 * tol,
+                                       workers=self.workers)
+            score -= self.segment_weight * per_pose(np.repeat(stride[pg], L)
+                                                    * ~np.isfinite(dq), pose)
+        score = score / len(mp)
+        return float(score[0]) if single else score
 
     def _close(self, A: np.ndarray, B: np.ndarray) -> bool:
         dt = np.linalg.norm(A[:3, 3] - B[:3, 3])

@@ -119,6 +119,20 @@ def test_pose_recovered_in_a_noisy_cluttered_bin(target, seed):
     assert err < 0.1 * mesh.diameter
 
 
+def test_threads_change_nothing():
+    """KD-tree queries spread over threads (``workers``) give the same poses and scores."""
+    rng = np.random.default_rng(1)
+    sc = synthetic_bin_scene(["lbracket", "cube", "block", "star"], rng)
+    pts, nrm = _scene_cloud(sc)
+    _, p, n = _model("lbracket")
+    one = PPFMatcher(workers=1).fit(p, n).match(pts, nrm, top_k=3)
+    every = PPFMatcher(workers=-1).fit(p, n).match(pts, nrm, top_k=3)
+    assert len(one) == len(every) > 0
+    for (A, a), (B, b) in zip(one, every):
+        np.testing.assert_array_equal(A, B)
+        assert a == b
+
+
 def test_verification_tells_a_near_symmetric_part_from_its_180_degree_flip():
     mesh, p, n = _model("chamfered")
     rng = np.random.default_rng(8)
@@ -140,6 +154,47 @@ def test_verification_tells_a_near_symmetric_part_from_its_180_degree_flip():
     rays = (cKDTree(sd / r[:, None]), r, 0.01)
     assert matcher._verify(T, sd, sdn, tree, np.zeros(3), rays) > \
         matcher._verify(flip, sd, sdn, tree, np.zeros(3), rays)
+    # a batch is scored as its poses one at a time, with the segment term on
+    matcher._segment_cache = matcher._segments(sd, sdn, tree)
+    nudge = T.copy()
+    nudge[:3, 3] += 0.004
+    batch = np.stack([T, flip, nudge, T @ matcher._flips()[1]])
+    for coarse in (False, True):
+        together = matcher._verify(batch, sd, sdn, tree, np.zeros(3), rays, coarse=coarse)
+        alone = [matcher._verify(V, sd, sdn, tree, np.zeros(3), rays, coarse=coarse)
+                 for V in batch]
+        assert together == pytest.approx(alone, abs=1e-12)
+        assert len(set(np.round(together, 9))) == len(batch)   # the poses score differently
+
+
+def test_cluster_means_match_a_direct_quaternion_average():
+    """The batched cluster means against a per-cluster loop: hemisphere-aligned quaternions,
+    the top eigenvector of their weighted scatter, the weighted mean translation."""
+    _, p, n = _model("cube", 300)
+    m = PPFMatcher().fit(p, n)
+    rng = np.random.default_rng(3)
+    centres = [_pose(rng) for _ in range(3)]
+    poses, votes = [], []
+    for C in centres:
+        for _ in range(6):
+            T = C.copy()
+            T[:3, :3] = Rotation.from_rotvec(rng.normal(0, 0.05, 3)).as_matrix() @ C[:3, :3]
+            T[:3, 3] += rng.normal(0, 0.001, 3)
+            poses.append(T)
+            votes.append(rng.uniform(1, 10))
+    poses, votes = np.array(poses), np.array(votes)
+    out = m._cluster(poses, votes)
+    assert len(out) == 3
+    for T, w in out:
+        near = [i for i in range(len(poses)) if np.linalg.norm(poses[i, :3, 3] - T[:3, 3]) < 0.01]
+        assert w == pytest.approx(votes[near].sum())
+        q = Rotation.from_matrix(poses[near, :3, :3]).as_quat()
+        q[q @ q[0] < 0] *= -1
+        M = sum(votes[i] * np.outer(qi, qi) for i, qi in zip(near, q))
+        ref = Rotation.from_quat(np.linalg.eigh(M)[1][:, -1]).as_matrix()
+        t = (votes[near, None] * poses[near, :3, 3]).sum(0) / votes[near].sum()
+        np.testing.assert_allclose(T[:3, :3], ref, atol=1e-12)
+        np.testing.assert_allclose(T[:3, 3], t, atol=1e-12)
 
 
 # the settings of the matcher before the occlusion-aware verification and the screening pass
@@ -245,6 +300,9 @@ def test_new_verification_weights_are_validated():
         PPFMatcher(probe_radius=0)
     with pytest.raises(ValueError, match="n_prescreen"):
         PPFMatcher(n_extra=-1)
+    for bad in (0, -2, 1.5):
+        with pytest.raises(ValueError, match="workers"):
+            PPFMatcher(workers=bad)
 
 
 def test_too_few_points_for_a_feature_are_rejected():
