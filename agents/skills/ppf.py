@@ -136,6 +136,8 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -609,8 +611,8 @@ class PPFMatcher:
         RZ = [np.ascontiguousarray(Rs_ref[:, 2, c], dtype=f32) for c in range(3)]
         dd, ia = f32(dd), f32(ia)
         kt = np.int32 if (space + 1) * na < 2 ** 31 else np.int64   # packed key dtype
-        ar = np.arange(0, dtype=np.int32)
-        for r0 in range(0, nr, per_block):
+
+        def block(r0: int) -> None:
             r1 = min(nr, r0 + per_block)
             blk = refs[r0:r1]
             pairs = cKDTree(ss[blk]).sparse_distance_matrix(tree, radius,
@@ -620,7 +622,7 @@ class PPFMatcher:
             keep = pi != blk[pr]
             pr, pi = pr[keep], pi[keep]
             if len(pr) == 0:
-                continue
+                return
             gr = blk[pr]                                      # global reference index
             d = [P[c][pi] - P[c][gr] for c in range(3)]
             d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
@@ -646,7 +648,7 @@ class PPFMatcher:
             pr, lo, cnt = pr[voting], lo[voting], cnt[voting]
             tot = int(cnt.sum())
             if tot == 0:
-                continue
+                return
             d = [x[voting] for x in d]
             ir = pr + r0                                      # index into refs
             ry = RY[0][ir] * d[0] + RY[1][ir] * d[1] + RY[2][ir] * d[2]
@@ -658,11 +660,9 @@ class PPFMatcher:
             tf = np.minimum(np.floor((t - ti) * _FRAC), _FRAC - 1)
             base = (pr.astype(np.int64) * width + ti.astype(np.int64)) * _FRAC + tf.astype(np.int64)
             starts = np.cumsum(cnt) - cnt
-            if len(ar) < tot:
-                ar = np.arange(2 * tot, dtype=np.int32)
             # model pair indices as int32 (half the memory traffic of the per-vote expansion)
             midx = np.repeat((lo - starts).astype(np.int32), cnt)
-            midx += ar[:tot]
+            midx += np.arange(tot, dtype=np.int32)
             # one add and one shift per vote: the carry of the fractions lands in the bin
             idx = m.code.take(midx)
             idx += np.repeat(base, cnt)
@@ -673,6 +673,17 @@ class PPFMatcher:
             best_v[r0:r1] = acc[np.arange(r1 - r0), arg]
             best_mr[r0:r1] = arg // na
             best_ab[r0:r1] = arg % na
+
+        # blocks are independent and numpy releases the GIL in their big array operations:
+        # with several cores they run on a thread pool (each writes only its own slice)
+        firsts = range(0, nr, per_block)
+        cores = (os.cpu_count() or 1) if self.workers == -1 else self.workers
+        if min(len(firsts), cores) > 1:
+            with ThreadPoolExecutor(min(len(firsts), cores)) as pool:
+                list(pool.map(block, firsts))
+        else:
+            for r0 in firsts:
+                block(r0)
         good = best_v > 0
         if not good.any():
             return np.zeros((0, 4, 4)), np.zeros(0)
