@@ -37,9 +37,9 @@ from agents.skills.evopose_problem import (MIN_IMAGE_POINTS, fitness_eq11, fitne
                                            make_intrinsics)
 from agents.skills.evopose_scenes import (make_model, random_pose, rotation_error_deg,  # noqa: E402
                                           symmetry_rotations, synthesize_image)
+from agents.skills.pose_peers import solve_cma, solve_pnp_known  # noqa: E402
 from benchmarks._common import rate, write_results  # noqa: E402
 from benchmarks.softposit import SoftPositConfig, softposit  # noqa: E402
-from experiments.kinds._pose_methods import solve_cma, solve_pnp_known  # noqa: E402
 
 
 GRID = {"models": ("cube", "satellite", "bar"), "noise_px": (0.0, 1.0, 2.0), "missing_rate": (0.0, 0.2),

@@ -7,3 +7,4 @@ from agents.skills.link import ControllerServer, LinkClient, LinkError, MessageE
 from agents.skills.evopose_capability import NO_POSE, PoseCapability, measure_pose_capability  # noqa: E501
 from agents.skills.bin_picking import BinPickingSkill, SkillFigures, Workspace  # noqa: E501
 from agents.skills.skill_use import BinPickUse, PoseUse, SkillAttempt, relative_pose  # noqa: E501
+from agents.skills.pose_peers import MissingPeer, solve_cma, solve_pnp_known  # noqa: E501

@@ -75,6 +75,7 @@ from agents.skills.evopose_problem import (
     MIN_IMAGE_POINTS,
     Z_MIN,
     PoseProblem,
+    finite_array,
     fitness_eq11,
     pose_from_chromosome,
     project,
@@ -86,7 +87,8 @@ from agents.skills.evopose_problem import (
 from evolution.tracking import Techniques, TrackingEA, TrackingEAConfig
 
 __all__ = ["EvoPoseConfig", "PoseResult", "PoseTracker", "default_bounds", "estimate_pose",
-           "match_points", "validate_pose_bounds"]
+           "finish_pose", "image_encoding", "make_problem", "match_points", "tau_start_for",
+           "validate_pose_bounds"]
 
 PERIODIC = np.array([False, False, False, True, True, True])
 
@@ -228,14 +230,7 @@ def validate_pose_bounds(bounds) -> np.ndarray:
     """``bounds`` as a (6, 2) float array of ``[low, high]`` for (Tx, Ty, Tz, alpha, beta,
     gamma); refuses non-finite values, ``low >= high`` and a depth range not in front of the
     camera (``Tz`` must be > 0)."""
-    try:
-        b = np.asarray(bounds, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"bounds must be a (6, 2) array of numbers: {exc}") from None
-    if b.shape != (6, 2):
-        raise ValueError(f"bounds must have shape (6, 2) (rows Tx, Ty, Tz, alpha, beta, gamma), got {b.shape}")
-    if not np.all(np.isfinite(b)):
-        raise ValueError("bounds must be finite")
+    b = finite_array(bounds, "bounds", (6, 2), rows=" (rows Tx, Ty, Tz, alpha, beta, gamma)")
     names = ("Tx", "Ty", "Tz", "alpha", "beta", "gamma")
     for i, (lo, hi) in enumerate(b):
         if lo >= hi:
@@ -311,8 +306,13 @@ def _polish(s, model, image, K, radius) -> tuple[np.ndarray, int]:
     return s, int(sol.nfev)
 
 
-def _finish(s, model, image, K, cfg: EvoPoseConfig, evaluations: int, t0: float,
-            extra_flags=()) -> PoseResult:
+def finish_pose(s, model, image, K, cfg: EvoPoseConfig, evaluations: int, t0: float,
+                extra_flags=()) -> PoseResult:
+    """The :class:`PoseResult` of the searched chromosome ``s``: polished (``cfg.polish``, the
+    Levenberg-Marquardt refinement on the matched points), matched within ``cfg.inlier_px``,
+    its confidence ``(n - 3) / (m - 3)`` and ``"low_confidence"`` flag, equation-11 fitness and
+    RMS (px); ``evaluations`` so far (plus the polish's), wall-clock from ``t0``
+    (``time.perf_counter``). Every search (EvoPose's and a peer's) ends here."""
     if cfg.polish:
         s, nfev = _polish(s, model, image, K, cfg.inlier_px)
         evaluations += nfev
@@ -336,7 +336,9 @@ def _finish(s, model, image, K, cfg: EvoPoseConfig, evaluations: int, t0: float,
                       int(evaluations), flags, time.perf_counter() - t0)
 
 
-def _tau_start(cfg: EvoPoseConfig, image: np.ndarray) -> float:
+def tau_start_for(cfg: EvoPoseConfig, image: np.ndarray) -> float:
+    """The annealed fitness's starting threshold (px): ``cfg.tau_start``, or twice the diagonal
+    of the image points' bounding box (never below ``cfg.tau_end``)."""
     if cfg.tau_start is not None:
         return cfg.tau_start
     ext = float(np.linalg.norm(image.max(axis=0) - image.min(axis=0)))
@@ -348,7 +350,9 @@ def _visible(cfg: EvoPoseConfig, stage: bool) -> bool:
     return stage if cfg.visible_only is None else bool(cfg.visible_only)
 
 
-def _problem(model, image, K, cfg: EvoPoseConfig, tau_start: float, stage: bool = False) -> PoseProblem:
+def make_problem(model, image, K, cfg: EvoPoseConfig, tau_start: float, stage: bool = False) -> PoseProblem:
+    """The :class:`~agents.skills.evopose_problem.PoseProblem` (fitness) ``cfg`` asks for,
+    annealed from ``tau_start``; ``stage`` marks the global stage (visibility on by default)."""
     return PoseProblem(model, image, K, robust=cfg.robust, tau_start=tau_start, tau_end=cfg.tau_end,
                        w_model=cfg.w_model, backend=cfg.backend, visible_only=_visible(cfg, stage))
 
@@ -376,10 +380,10 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
                          f"evaluations (two generations and the final ranking), got {budget!r}")
     b = default_bounds(model, image, K) if bounds is None else validate_pose_bounds(bounds)
     rng = np.random.default_rng(seed)
-    prob = _problem(model, image, K, cfg, _tau_start(cfg, image))
+    prob = make_problem(model, image, K, cfg, tau_start_for(cfg, image))
     to_s = None
     if cfg.encoding == "image" and bounds is None:
-        b, to_s = _image_encoding(image, K, b)
+        b, to_s = image_encoding(image, K, b)
     per_rot = _COVER_EVALS * len(cfg.cover_starts)
     n_rot = min(cfg.cover_rotations, int(cfg.cover_share * budget) // per_rot)
     # the refinement costs at most 11 evaluations a candidate and step (7 for the Jacobian, up
@@ -390,7 +394,7 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
                                  n_rot, b, to_s, rng, t0)
     probs = [prob]
     if cfg.alternate and cfg.robust:  # odd starts search equation (11) itself
-        probs.append(_problem(model, image, K, replace(cfg, robust=False), _tau_start(cfg, image)))
+        probs.append(make_problem(model, image, K, replace(cfg, robust=False), tau_start_for(cfg, image)))
 
     def fitness_of(p):
         return p.evaluate if to_s is None else (lambda g, progress: p.evaluate(to_s(g), progress))
@@ -414,7 +418,7 @@ def estimate_pose(model_points, image_points, K, *, seed: int = 0, budget: int |
         k += 1
         if not (cfg.restart_on_collapse and ea.collapsed) and k >= starts:
             break
-    res = _finish(best_s, model, image, K, cfg, evals, t0)
+    res = finish_pose(best_s, model, image, K, cfg, evals, t0)
     res.generations = int(gens)
     return res
 
@@ -439,7 +443,7 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     keep = distinct(cand, fc, cfg.cover_keep)
     X, e = refine_batch(cand[keep], model, image, K, np.geomspace(tau, cfg.tau_end, cfg.refine_steps))
     evals += e
-    prob = _problem(model, image, K, cfg, max(3.0 * cfg.tau_end, cfg.tau_end), stage=True)
+    prob = make_problem(model, image, K, cfg, max(3.0 * cfg.tau_end, cfg.tau_end), stage=True)
     f = prob.evaluate(X, 1.0)
     evals += len(X)
     best_s, best_f = X[int(np.argmin(f))].copy(), float(f.min())
@@ -473,12 +477,12 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
         fm = mutual_fitness(X, model, image, K, cfg.tau_end, _visible(cfg, True))
         evals += len(X)
         best_s = X[int(np.argmin(fm))].copy()
-    res = _finish(best_s, model, image, K, cfg, evals, t0)
+    res = finish_pose(best_s, model, image, K, cfg, evals, t0)
     res.generations = int(gens)
     return res
 
 
-def _image_encoding(image: np.ndarray, K: np.ndarray, b: np.ndarray):
+def image_encoding(image: np.ndarray, K: np.ndarray, b: np.ndarray):
     """Genotype ``(u0, v0, ln Tz, alpha, beta, gamma)`` — where the object origin projects
     (px) and the log depth — for the phenotype ``s``; returns its box and the map to ``s``."""
     lo, hi = image.min(axis=0), image.max(axis=0)
@@ -576,11 +580,11 @@ class PoseTracker:
         else:
             self.ea.set_bounds(b)
             self.ea.new_frame()
-            tau0 = _tau_start(cfg, image) if cfg.frame_tau_start is None else cfg.frame_tau_start
-            prob = _problem(self.model, image, self.K, cfg, tau0)
+            tau0 = tau_start_for(cfg, image) if cfg.frame_tau_start is None else cfg.frame_tau_start
+            prob = make_problem(self.model, image, self.K, cfg, tau0)
             ev0 = self.ea.evaluations
             s, _ = self.ea.run(prob.evaluate, cfg.frame_budget // cfg.pop_size - 1, cfg.frame_min_step)
-            res = _finish(s, self.model, image, self.K, cfg, self.ea.evaluations - ev0, t0)
+            res = finish_pose(s, self.model, image, self.K, cfg, self.ea.evaluations - ev0, t0)
             res.generations = cfg.frame_budget // cfg.pop_size - 1
             if cfg.polish:  # the polished pose is the frame's measurement
                 self.ea.best_x = res.chromosome.copy()

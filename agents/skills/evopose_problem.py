@@ -43,6 +43,7 @@ __all__ = [
     "annealed_tau",
     "chromosome_from_pose",
     "fitness_eq11",
+    "finite_array",
     "fitness_eq11_torch",
     "hull_visibility",
     "make_intrinsics",
@@ -68,20 +69,29 @@ MIN_IMAGE_POINTS = 3
 
 
 # ----------------------------------------------------------------------------- validation
+def finite_array(value, name: str, shape: tuple[int, ...], *, described: str | None = None,
+                 rows: str = "", finite: str = "") -> np.ndarray:
+    """``value`` as a float array of ``shape`` with finite entries, or ``ValueError`` naming
+    ``name``: not numbers (``described`` says what it should be, default the shape), another
+    shape (``rows`` adds what the rows are), NaN or inf (``finite`` adds to the message)."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a {described or shape} array of numbers: {exc}") from None
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}{rows}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite{finite}")
+    return a
+
+
 def validate_intrinsics(K) -> np.ndarray:
     """``K`` as a float (3, 3) pinhole matrix, or ``ValueError`` saying what is wrong.
 
     Allowed: finite, ``K[0,0] > 0`` and ``K[1,1] > 0`` (focal lengths in px), bottom row
     ``[0, 0, 1]``.
     """
-    try:
-        k = np.asarray(K, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"K must be a 3x3 array of numbers: {exc}") from None
-    if k.shape != (3, 3):
-        raise ValueError(f"K must have shape (3, 3), got {k.shape}")
-    if not np.all(np.isfinite(k)):
-        raise ValueError("K must be finite (no NaN or inf)")
+    k = finite_array(K, "K", (3, 3), described="3x3", finite=" (no NaN or inf)")
     if k[0, 0] <= 0 or k[1, 1] <= 0:
         raise ValueError(f"K focal lengths must be > 0, got fx={k[0, 0]}, fy={k[1, 1]}")
     if not np.allclose(k[2], [0.0, 0.0, 1.0]):

@@ -4,7 +4,7 @@
 ``noise_px x missing_rate x false_positive_rate``, ``task.trials`` random poses (uniform
 rotation, depth ``distance`` model sizes, centre in the middle of the image) are imaged by a
 pinhole camera and solved by each method of ``methods`` on the same image (see
-:mod:`experiments.kinds._pose_methods`): ``evopose`` (the default: the robust fitness),
+:mod:`agents.skills.pose_peers`): ``evopose`` (the default: the robust fitness),
 ``evopose_eq11`` (equation 11 only), ``evopose_alternate`` (restarts alternating between the
 two, ranked by the robust fitness), ``cma`` (CMA-ES with IPOP restarts on equation 11,
 same box and budget), ``solvepnp_known_correspondences`` (OpenCV, the lower bound).
@@ -48,7 +48,7 @@ from agents.skills.evopose_scenes import (
     symmetry_rotations,
     synthesize_image,
 )
-from experiments.kinds._pose_methods import MissingPeer, solve_cma, solve_pnp_known
+from agents.skills.pose_peers import MissingPeer, solve_cma, solve_pnp_known
 from evolution.tracking import Techniques
 from experiments.plotting import by_seed, colour, figure, save, seed_band, seed_bars
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register

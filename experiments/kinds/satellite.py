@@ -81,7 +81,7 @@ from agents.skills.evopose import EvoPoseConfig, PoseTracker
 from agents.skills.evopose_problem import MIN_IMAGE_POINTS
 from agents.skills.evopose_problem import make_intrinsics
 from agents.skills.evopose_scenes import make_model, rotation_error_deg, symmetry_rotations
-from experiments.kinds._pose_methods import MissingPeer, solve_cma, solve_pnp_known
+from agents.skills.pose_peers import MissingPeer, solve_cma, solve_pnp_known
 from experiments.kinds._satellite_sim import (
     PHASES,
     PORT_AXES_BODY,

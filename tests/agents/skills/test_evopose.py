@@ -146,11 +146,11 @@ def test_tracker_follows_a_moving_cube_with_the_frame_budget():
 
 
 def test_image_genotype_maps_to_a_chromosome_whose_origin_projects_at_u0_v0():
-    from agents.skills.evopose import _image_encoding, default_bounds
+    from agents.skills.evopose import default_bounds, image_encoding
 
     K = make_intrinsics(800.0, 320.0, 240.0)
     img = np.array([[100.0, 100.0], [300.0, 200.0], [200.0, 350.0]])
-    box, to_s = _image_encoding(img, K, default_bounds(CUBE.points, img, K))
+    box, to_s = image_encoding(img, K, default_bounds(CUBE.points, img, K))
     g = np.array([[150.0, 260.0, np.log(7.5), 0.1, 0.2, 0.3]])
     s = to_s(g)[0]
     assert s[2] == pytest.approx(7.5)

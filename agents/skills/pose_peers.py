@@ -1,4 +1,9 @@
-"""Pose methods compared by the ``pose`` and ``satellite`` kinds and benchmarks/evopose.py.
+"""Peer pose methods that EvoPose is compared with (the ``pose`` and ``satellite`` kinds,
+benchmarks/evopose.py), on the same image points, camera and (for CMA-ES) fitness.
+
+Units: model points in m, image points and ``K`` in px; results are
+:class:`~agents.skills.evopose.PoseResult` (rotation model -> camera, translation in m).
+The method names the kinds use, the first three EvoPose itself:
 
 - ``evopose``: :func:`agents.skills.evopose.estimate_pose` with its defaults.
 - ``evopose_eq11``: the same EA on equation (11) only (``robust=False``).
@@ -21,8 +26,15 @@ import time
 
 import numpy as np
 
-from agents.skills.evopose import (EvoPoseConfig, PoseResult, _finish, _image_encoding, _problem, _tau_start,
-                                   default_bounds)
+from agents.skills.evopose import (
+    EvoPoseConfig,
+    PoseResult,
+    default_bounds,
+    finish_pose,
+    image_encoding,
+    make_problem,
+    tau_start_for,
+)
 from agents.skills.evopose_problem import chromosome_from_pose, validate_image_points, validate_model_points
 
 __all__ = ["MissingPeer", "solve_cma", "solve_pnp_known"]
@@ -56,11 +68,11 @@ def solve_cma(model_points, image_points, K, *, seed: int = 0, budget: int = 150
     b = default_bounds(model, image, K)
     to_s = None
     if encoding == "image":
-        b, to_s = _image_encoding(image, K, b)
+        b, to_s = image_encoding(image, K, b)
     elif encoding != "translation":
         raise ValueError(f"encoding must be 'image' or 'translation', got {encoding!r}")
     lo, width = b[:, 0], b[:, 1] - b[:, 0]
-    base = _problem(model, image, K, cfg, _tau_start(cfg, image))
+    base = make_problem(model, image, K, cfg, tau_start_for(cfg, image))
 
     class _Prob:  # the fitness in the searched genes
         @staticmethod
@@ -91,7 +103,7 @@ def solve_cma(model_points, image_points, K, *, seed: int = 0, budget: int = 150
         best_x = lo + 0.5 * width
     if to_s is not None:
         best_x = to_s(best_x[None])[0]
-    res = _finish(best_x, model, image, K, cfg, evals, t0)
+    res = finish_pose(best_x, model, image, K, cfg, evals, t0)
     res.generations = iters
     return res
 
