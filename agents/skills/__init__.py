@@ -8,3 +8,5 @@ from agents.skills.evopose_capability import NO_POSE, PoseCapability, measure_po
 from agents.skills.bin_picking import BinPickingSkill, SkillFigures, Workspace  # noqa: E501
 from agents.skills.skill_use import BinPickUse, PoseUse, SkillAttempt, relative_pose  # noqa: E501
 from agents.skills.pose_peers import MissingPeer, solve_cma, solve_pnp_known  # noqa: E501
+from agents.skills.satellite_world import MU_EARTH, PORT_AXES_BODY, AlphaBeta, AttitudeFilter, TumblingBody, angle_between_deg, camera_rotation, cw_accel, cw_stm, docking_attitude_error_deg, facing_port, great_circle, mean_motion, render_corners, slew, synchronised_reference  # noqa: E501
+from agents.skills.satellite_approach import APPROACH_BRAKING, FRESH_FIX_S, PHASES, POSE_METHODS, ApproachMission, ApproachPlan, ChaserCameras, ChaserSpec, TargetSpec, approach_profile, approach_steps, fly_approach, phase_reference  # noqa: E501

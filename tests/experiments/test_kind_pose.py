@@ -66,7 +66,7 @@ def test_bundled_pose_and_satellite_configs_validate():
 
     from experiments.kinds.satellite import SatelliteConfig
 
-    root = Path(__file__).resolve().parents[3] / "experiments" / "configs"
+    root = Path(__file__).resolve().parents[2] / "experiments" / "configs"
     files = sorted(root.glob("pose*.toml")) + sorted(root.glob("satellite*.toml"))
     assert any(f.name == "pose.toml" for f in files) and any(f.name == "satellite.toml" for f in files)
     for f in files:

@@ -1,15 +1,12 @@
-"""The satellite kind's simulation: CW relative motion, torque-free tumbling, camera, docking."""
+"""The satellite world: CW relative motion, torque-free tumbling, the camera, the filters and
+the docking geometry (:mod:`agents.skills.satellite_world`)."""
 
 import numpy as np
 import pytest
-from pydantic import ValidationError
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from agents.skills.evopose_problem import make_intrinsics, project, chromosome_from_pose
-from agents.skills.evopose_scenes import make_model
-from agents.skills.evopose_scenes import rotation_error_deg, symmetry_rotations
-from experiments.kinds._satellite_sim import (
+from agents.skills import (
     AlphaBeta,
     AttitudeFilter,
     TumblingBody,
@@ -21,13 +18,17 @@ from experiments.kinds._satellite_sim import (
     facing_port,
     great_circle,
     mean_motion,
-    phase_reference,
     render_corners,
     slew,
     synchronised_reference,
 )
-from experiments.kinds.satellite import Mission, SatelliteConfig, run
-from experiments.runlog import SeedLog
+from agents.skills.evopose_problem import chromosome_from_pose, make_intrinsics, project
+from agents.skills.evopose_scenes import make_model, rotation_error_deg, symmetry_rotations
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v)
 
 
 def test_cw_transition_matrix_matches_numerical_integration():
@@ -61,6 +62,15 @@ def test_symmetric_spin_about_a_principal_axis_is_steady():
         body.step(0.1)
     np.testing.assert_allclose(body.w, [0.0, 0.0, 0.1], atol=1e-12)
     np.testing.assert_allclose(body.R, Rotation.from_rotvec([0, 0, 1.0]).as_matrix(), atol=1e-9)
+
+
+def test_a_steady_tumble_turns_by_the_rotation_vector_of_its_rate():
+    # a spherical top keeps its body rate: after k steps R = exp(k dt [w]x), by scipy
+    w = np.array([0.03, -0.02, 0.05])
+    body = TumblingBody([700.0, 700.0, 700.0], w, np.eye(3))
+    for _ in range(40):
+        body.step(0.5)
+    np.testing.assert_allclose(body.R, Rotation.from_rotvec(w * 20.0).as_matrix(), atol=1e-12)
 
 
 def test_camera_boresight_points_along_the_direction():
@@ -109,49 +119,34 @@ def test_alpha_beta_locks_only_on_consistent_fixes_and_gates_outliers():
     assert not f.offer([0, 40, 0], 1.0)  # far from the prediction: rejected
 
 
-def test_final_approach_reference_brakes_onto_the_capture_range():
-    m = Mission()
-    axis = np.array([0.0, -1.0, 0.0])
-    d = [np.linalg.norm(phase_reference("final_approach", t, axis, m)[0]) for t in np.arange(0, 2000, 1.0)]
-    assert d[0] == pytest.approx(m.inspection_range)
-    assert np.all(np.diff(d) <= 1e-12) and min(d) >= m.capture_range
-    assert d[-1] == pytest.approx(m.capture_range, abs=1e-3)
+def test_alpha_beta_update_and_restart_after_too_many_rejections():
+    f = AlphaBeta(lock=2, max_rejects=3)
+    f.offer([0.0, -10.0, 0.0], 1.0)
+    f.offer([0.0, -10.0, 0.0], 1.0)
+    assert f.locked and np.allclose(f.v, 0.0)
+    assert f.offer([0.0, -9.0, 0.0], 1.0)  # within the 2 m gate: r += alpha e, v += beta e / dt
+    np.testing.assert_allclose(f.r, [0.0, -10.0 + 0.4, 0.0])
+    np.testing.assert_allclose(f.v, [0.0, 0.05, 0.0])
+    for _ in range(2):
+        assert not f.offer([0.0, 30.0, 0.0], 1.0) and f.locked
+    assert not f.offer([0.0, 30.0, 0.0], 1.0) and not f.locked  # the third rejection drops it
+    assert f.offer([0.0, 30.0, 0.0], 1.0) and f.locked  # the rejected fix started the new lock-in
+    np.testing.assert_allclose(f.r, [0.0, 30.0, 0.0])
 
 
-def test_ideal_sensor_docks_along_vbar_and_reports_the_summary():
-    cfg = SatelliteConfig(methods=["solvepnp_known_correspondences"], mission={"dt": 2.0})
-    out = run(cfg, 0, SeedLog(None, 0))["solvepnp_known_correspondences"]
-    assert out["docked"] and not out["collision"]
-    assert out["closest_approach_m"] >= cfg.mission.keep_out
-    assert out["delta_v"] > 0
-    assert {"success_rate", "median_rot_err_deg", "median_trans_err_rel", "evaluations", "wall_s",
-            "per_phase"} <= set(out)
-    assert "inspection" in out["per_phase"] and "final_approach" in out["per_phase"]
+def test_attitude_filter_drops_its_lock_after_too_many_rejections():
+    f = AttitudeFilter(lock=2, max_rejects=2)
+    f.offer(np.eye(3), 1.0)
+    assert f.offer(np.eye(3), 1.0) and f.locked and f.age == 0.0
+    far = Rotation.from_rotvec([0.0, 0.0, np.radians(60)]).as_matrix()
+    assert not f.offer(far, 1.0) and f.locked
+    assert not f.offer(far, 1.0) and not f.locked
+    assert f.offer(far, 1.0) and f.locked  # the rejected fix and this one lock on the new attitude
+    np.testing.assert_allclose(f.R, far, atol=1e-12)
+    np.testing.assert_allclose(f.w, 0.0, atol=1e-12)
 
 
-def test_evopose_in_the_loop_is_deterministic_for_a_seed():
-    cfg = SatelliteConfig(methods=["evopose"], budget=2000, frame_budget=300, pop_size=30,
-                          mission={"max_time_s": 16.0, "dt": 2.0})
-    a, b = SeedLog(None, 1), SeedLog(None, 1)
-    run(cfg, 1, a)
-    run(cfg, 1, b)
-    strip = lambda recs: [{k: v for k, v in r.items() if not k.startswith("wall")} for r in recs]  # noqa: E731
-    assert strip(a.records) == strip(b.records) and len(a.records) == 8
-
-
-@pytest.mark.parametrize("patch", [
-    {"mission": {"capture_range": 1.0}},  # inside the keep-out sphere
-    {"target": {"inertia": [1.0, -2.0, 3.0]}},
-    {"camera": {"sun": [0.0, 0.0, 0.0]}},
-    {"chaser": {"start": [1.0, 2.0]}},
-    {"budget": 50},
-])
-def test_bad_satellite_configs_rejected(patch):
-    with pytest.raises(ValidationError):
-        SatelliteConfig(**patch)
-
-
-# ------------------------------------------------------------------ attitude-aware docking
+# ------------------------------------------------------------------ docking geometry
 def test_docking_attitude_error_of_a_hand_worked_rotation():
     # target turned 30 deg about LVLH z: its +x port points along (cos 30, sin 30, 0)
     R = Rotation.from_euler("z", 30, degrees=True).as_matrix()
@@ -180,11 +175,6 @@ def test_slew_is_rate_limited_and_great_circle_reaches_the_goal():
     assert np.dot(u, tan) == pytest.approx(0.0, abs=1e-12) and tan[2] > 0
     u, tan = great_circle([1.0, 0, 0], [0, 0, 1.0], np.radians(100))
     np.testing.assert_allclose(u, [0, 0, 1.0]) and np.testing.assert_allclose(tan, 0.0)
-
-
-def _unit(v):
-    v = np.asarray(v, dtype=float)
-    return v / np.linalg.norm(v)
 
 
 def test_synchronised_reference_matches_finite_differences():
@@ -223,66 +213,3 @@ def test_attitude_filter_follows_a_tumble_through_symmetric_fixes():
     assert rotation_error_deg(f.R, body.R, syms) < 1.0
     np.testing.assert_allclose(np.degrees(np.linalg.norm(f.rate_lvlh())),
                                np.degrees(np.linalg.norm(body.R @ body.w)), rtol=0.1)
-
-
-def _gt_config(guidance, **mission):
-    return SatelliteConfig(methods=["ground_truth"], mission={"dt": 2.0, "guidance": guidance, **mission})
-
-
-def test_perfect_pose_attitude_guidance_docks_and_position_only_misses_the_port():
-    att = run(_gt_config("attitude"), 0, SeedLog(None, 0))["ground_truth"]
-    pos = run(_gt_config("position"), 0, SeedLog(None, 0))["ground_truth"]
-    m = _gt_config("attitude").mission
-    assert att["docked"] and att["contact"] and att["dock_failure"] == "" and not att["collision"]
-    assert att["attitude_error_deg"] <= m.attitude_tolerance_deg
-    assert att["contact_position_error_m"] <= m.capture_tolerance and att["contact_speed_m_s"] <= m.capture_speed
-    # the tumbling target's port is nowhere near the LVLH axis the old guidance flies down
-    assert pos["contact"] and not pos["docked"]
-    assert pos["attitude_error_deg"] > m.attitude_tolerance_deg and "attitude" in pos["dock_failure"]
-    assert pos["port_estimate_error_deg"] is None and att["port_estimate_error_deg"] < 1.0
-    assert {"docked", "attitude_error_deg", "contact_position_error_m", "contact_lateral_m",
-            "contact_range_error_m", "contact_speed_m_s", "position_estimate_error_m", "guidance",
-            "duration_s"} <= set(att)
-
-
-def test_attitude_guidance_phases_and_the_near_camera():
-    log = SeedLog(None, 1)
-    out = run(_gt_config("attitude"), 1, log)["ground_truth"]
-    phases = [r["phase"] for r in log.records]
-    assert phases.index("inspection") < phases.index("alignment") < phases.index("final_approach")
-    assert phases[-1] == "captured" and out["final_phase"] == "captured"
-    assert log.records[0]["camera"] == "far" and log.records[-1]["camera"] == "near"
-    # the docking axis turns into the port during the final approach
-    final = [r for r in log.records if r["phase"] == "final_approach"]
-    assert final[-1]["dock_axis_err_deg"] < 1.0
-
-
-def test_a_tight_attitude_tolerance_fails_the_contact_on_attitude_only():
-    out = run(_gt_config("attitude", attitude_tolerance_deg=0.01), 0, SeedLog(None, 0))["ground_truth"]
-    assert out["contact"] and not out["docked"]
-    assert out["dock_failure"] == "attitude"
-
-
-def test_ground_truth_missions_are_deterministic_for_a_seed():
-    cfg = _gt_config("attitude", max_time_s=400.0)
-    a, b = SeedLog(None, 2), SeedLog(None, 2)
-    run(cfg, 2, a)
-    run(cfg, 2, b)
-    strip = lambda recs: [{k: v for k, v in r.items() if not k.startswith("wall")} for r in recs]  # noqa: E731
-    assert strip(a.records) == strip(b.records) and len(a.records) == 200
-
-
-@pytest.mark.parametrize("patch, key", [
-    ({"mission": {"attitude_tolerance_deg": 0.0}}, "mission.attitude_tolerance_deg"),
-    ({"mission": {"attitude_tolerance_deg": 120.0}}, "mission.attitude_tolerance_deg"),
-    ({"mission": {"guidance": "vision"}}, "mission.guidance"),
-    ({"mission": {"align_rate_deg_s": -1.0}}, "mission.align_rate_deg_s"),
-    ({"chaser": {"slew_rate_deg_s": 0.0}}, "chaser.slew_rate_deg_s"),
-    ({"chaser": {"dock_bandwidth": 2.0}}, "chaser.dock_bandwidth"),
-    ({"camera": {"near_focal_px": -300.0}}, "camera.near_focal_px"),
-    ({"camera": {"near_range_m": -1.0}}, "camera.near_range_m"),
-    ({"methods": ["ground_truth", "oracle"]}, "methods"),
-])
-def test_bad_docking_values_rejected_naming_the_key(patch, key):
-    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
-        SatelliteConfig(**patch)
