@@ -260,3 +260,23 @@ def trajectories(ax, samples: list[dict], names: list[str], colour: dict) -> Non
         if len(tr):
             ax.plot(tr[:, 0], tr[:, 1], color=colour[n], lw=1.2, label=n)
             ax.scatter(tr[:1, 0], tr[:1, 1], color=colour[n], marker="o", s=25)
+
+
+# ------------------------------------------------------------------ pose errors (pose, satellite)
+def pose_error_bands(ax, records: Sequence[dict], x: str, y: str, *, floor: float, threshold: float,
+                     ylabel: str, labels: bool = True, **kw: Any) -> list[str]:
+    """One band per ``method`` of ``records`` (sorted, coloured by :func:`colour`): the error
+    ``y`` against ``x``, floored at ``floor`` (a zero error has no logarithm), as the geometric
+    mean over seeds with its 95 % band (:func:`seed_band` with ``log=True``) on a log axis,
+    a dashed line at the success ``threshold`` and ``ylabel``; ``labels=False`` leaves the
+    bands out of the legend; ``kw`` goes to :func:`seed_band`. Returns the methods drawn."""
+    methods = sorted({r["method"] for r in records})
+    for i, method in enumerate(methods):
+        per = by_seed(records, lambda r, m=method: r["method"] == m)
+        seed_band(ax, [[r[x] for r in rr] for rr in per.values()],
+                  [[max(r[y], floor) for r in rr] for rr in per.values()],
+                  method if labels else None, colour(i), log=True, **kw)
+    ax.set_yscale("log")
+    ax.axhline(threshold, color="k", lw=0.5, ls="--")
+    ax.set_ylabel(ylabel)
+    return methods

@@ -58,7 +58,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from types import SimpleNamespace
-from typing import Callable
+from typing import Callable, Literal
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -140,8 +140,8 @@ class ApproachMission:
     tolerances (m), speeds (m/s), angles (deg) and rates (deg/s); ``dt`` is the control and
     camera period (s). Needs ``keep_out < capture_range < inspection_range``."""
 
-    approach: str = "vbar"
-    guidance: str = "attitude"
+    approach: Literal["vbar", "rbar"] = "vbar"
+    guidance: Literal["attitude", "position"] = "attitude"
     ballistic_s: float = 30.0
     inspection_range: float = 20.0
     flyaround_deg: float = 360.0

@@ -41,7 +41,7 @@ Frames and units (SI: m, s, rad; angles named ``_deg`` are degrees):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -210,12 +210,20 @@ def render_corners(model, R_target, r_chaser, R_cam, K, image_size, sun_lvlh, rn
 
 
 # ------------------------------------------------------------------------------ estimators
+@dataclass
 class _LockInGate:
-    """The lock-in and gate of both filters. A subclass holds ``lock``, ``max_rejects``,
-    ``rejects`` and ``_pending`` and says when a fix continues the pending ones
-    (``_continues``), how the estimate starts from them (``_start``), a locked fix's residual
-    (``_residual``), whether it is in the gate (``_in_gate``), the update (``_update``) and
-    how the estimate is dropped (``_drop``)."""
+    """The lock-in and gate of both filters: ``max_rejects`` rejections in a row drop the
+    estimate (state: ``rejects``, the fixes ``_pending`` a lock-in). A subclass has ``lock``
+    and says when a fix continues the pending ones (``_continues``), how the estimate starts
+    from them (``_start``), a locked fix's residual (``_residual``), whether it is in the gate
+    (``_in_gate``), the update (``_update``) and how the estimate is dropped (``_drop``)."""
+
+    max_rejects: int = field(default=8, kw_only=True)
+
+    def __post_init__(self) -> None:
+        self.rejects = 0
+        self._pending: list[np.ndarray] = []
+        self._drop()
 
     def offer(self, z, dt: float) -> bool:
         """Take a fix if it passes the lock-in / gate; returns whether it was used."""
@@ -249,20 +257,13 @@ class AlphaBeta(_LockInGate):
     that agree within ``gate_rel`` of the range, then rejects fixes farther than
     ``max(gate_m, gate_rel * range)`` from its prediction, and starts over after
     ``max_rejects`` rejections in a row. Update: ``r <- r + alpha e``, ``v <- v + beta e / dt``
-    with ``e`` the fix minus the prediction."""
+    with ``e`` the fix minus the prediction. ``r`` and ``v`` are ``None`` until locked."""
 
     alpha: float = 0.4
     beta: float = 0.05
     lock: int = 3
     gate_m: float = 2.0
     gate_rel: float = 0.15
-    max_rejects: int = 8
-    r: np.ndarray | None = None
-    v: np.ndarray | None = None
-    rejects: int = 0
-
-    def __post_init__(self) -> None:
-        self._pending: list[np.ndarray] = []
 
     @property
     def locked(self) -> bool:
@@ -319,7 +320,8 @@ class AttitudeFilter(_LockInGate):
     first and last of them. Then fixes with ``|e| > gate_deg`` are rejected, and
     ``max_rejects`` rejections in a row start the lock-in over. The target's inertia is
     unknown to the chaser, so the rate is modelled as constant between fixes. ``exp`` and
-    ``log`` are ``scipy.spatial.transform.Rotation``'s rotation-vector maps."""
+    ``log`` are ``scipy.spatial.transform.Rotation``'s rotation-vector maps. ``R`` and ``w``
+    are ``None`` until locked; ``age`` is the time (s) since the last fix the filter took."""
 
     symmetries: np.ndarray | None = None
     alpha: float = 0.3
@@ -327,15 +329,11 @@ class AttitudeFilter(_LockInGate):
     lock: int = 4
     gate_deg: float = 15.0
     max_rate_deg_s: float = 10.0
-    max_rejects: int = 8
-    R: np.ndarray | None = None
-    w: np.ndarray | None = None
-    rejects: int = 0
-    age: float = 0.0  # s since the last fix the filter took
 
     def __post_init__(self) -> None:
         self.syms = np.eye(3)[None] if self.symmetries is None else np.asarray(self.symmetries, float)
-        self._pending: list[np.ndarray] = []
+        self.age = 0.0
+        super().__post_init__()
 
     def _branch(self, R_ref, R_m) -> tuple[np.ndarray, np.ndarray]:
         """The symmetric copy of ``R_m`` nearest ``R_ref`` and its body-frame residual."""

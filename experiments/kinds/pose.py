@@ -38,6 +38,7 @@ from typing import Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
+from scipy.spatial.transform import Rotation
 
 from agents.skills.evopose import EvoPoseConfig, PoseTracker, estimate_pose
 from agents.skills.evopose_problem import MIN_IMAGE_POINTS, make_intrinsics, rotation_matrices
@@ -50,7 +51,7 @@ from agents.skills.evopose_scenes import (
 )
 from agents.skills.pose_peers import MissingPeer, solve_cma, solve_pnp_known
 from evolution.tracking import Techniques
-from experiments.plotting import by_seed, colour, figure, save, seed_band, seed_bars
+from experiments.plotting import by_seed, colour, figure, pose_error_bands, save, seed_bars
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 from experiments.runlog import timer
 
@@ -141,27 +142,30 @@ class PoseConfig(ExperimentConfig):
         return self
 
 
-def _errors(res, R, t, syms) -> tuple[float, float, bool]:
-    re = rotation_error_deg(res.rotation, R, syms)
-    te = float(np.linalg.norm(res.translation - t) / np.linalg.norm(t))
-    return re, te, bool(re < 5.0 and te < 0.05)
-
-
-def _summarise(rows: list[dict]) -> dict:
-    if not rows:
-        return {}
-    rot = [r["rot_err_deg"] for r in rows]
-    tr = [r["trans_err_rel"] for r in rows]
-    return {"success_rate": float(np.mean([r["success"] for r in rows])),
-            "median_rot_err_deg": float(np.median(rot)),
-            "median_trans_err_rel": float(np.median(tr)),
-            "evaluations": float(np.mean([r["evaluations"] for r in rows])),
-            "generations": float(np.mean([r.get("generations", 0) for r in rows])),
-            "wall_s": float(np.mean([r["wall_s"] for r in rows])),
-            "n": len(rows)}
+def run(cfg: PoseConfig, seed: int, log) -> dict:
+    rng = np.random.default_rng(seed)
+    K = make_intrinsics(cfg.camera.focal_px, cfg.camera.width / 2.0, cfg.camera.height / 2.0)
+    size = (cfg.camera.width, cfg.camera.height)
+    w0 = timer()
+    static, skipped = _static(cfg, rng, log, K, size)
+    summary: dict = {"static": static}
+    if cfg.tracking.enabled:
+        track = _tracking(cfg, rng, log, K, size)
+        summary["tracking"] = track
+        summary["tracking_gap"] = _gap(track)
+    # The contract's flat view, as in the satellite summary: each method's figures at the top
+    # level — static solves, and the restart-every-frame tracking baseline.
+    summary.update(static)
+    if cfg.tracking.enabled and "evopose_no_tracking" in summary["tracking"]:
+        summary["evopose_no_tracking"] = summary["tracking"]["evopose_no_tracking"]
+    if skipped:
+        summary["skipped"] = skipped
+    summary["wall_s_total"] = timer() - w0
+    return summary
 
 
 def _static(cfg: PoseConfig, rng, log, K, size) -> tuple[dict, dict]:
+    """The static grid: one record per solve; each method's figures, and the skipped peers."""
     ecfg = EvoPoseConfig(pop_size=cfg.pop_size, budget=cfg.budget)
     ecfg_eq11 = EvoPoseConfig(pop_size=cfg.pop_size, budget=cfg.budget, robust=False)
     ecfg_alt = EvoPoseConfig(pop_size=cfg.pop_size, budget=cfg.budget, alternate=True)
@@ -190,16 +194,11 @@ def _static(cfg: PoseConfig, rng, log, K, size) -> tuple[dict, dict]:
                     res = estimate_pose(model.points, sc.image_points, K, seed=solve_seed, config=ecfg_eq11)
                 elif method == "evopose_alternate":
                     res = estimate_pose(model.points, sc.image_points, K, seed=solve_seed, config=ecfg_alt)
-                elif method == "cma":
+                else:  # the peers, skipped for good when their package is missing
                     try:
-                        res = solve_cma(model.points, sc.image_points, K, seed=solve_seed,
-                                        budget=cfg.budget, config=ecfg_eq11)
-                    except MissingPeer as exc:
-                        skipped[method] = str(exc)
-                        continue
-                else:
-                    try:
-                        res = solve_pnp_known(model.points, sc.image_points, sc.labels, K)
+                        res = (solve_cma(model.points, sc.image_points, K, seed=solve_seed,
+                                         budget=cfg.budget, config=ecfg_eq11) if method == "cma"
+                               else solve_pnp_known(model.points, sc.image_points, sc.labels, K))
                     except MissingPeer as exc:
                         skipped[method] = str(exc)
                         continue
@@ -221,22 +220,9 @@ def _static(cfg: PoseConfig, rng, log, K, size) -> tuple[dict, dict]:
     return {m: _summarise(r) for m, r in rows.items() if m not in skipped}, skipped
 
 
-def _trajectory(tc: TrackingTask, rng, K, size, model):
-    R0, t0 = random_pose(rng, K, (tc.distance * model.size, tc.distance * model.size * 1.0001), size,
-                         margin=0.4)
-    axis = rng.standard_normal(3)
-    axis /= np.linalg.norm(axis)
-    v = rng.standard_normal(3)
-    v *= tc.speed * model.size / np.linalg.norm(v)
-    w = np.radians(tc.spin_deg)
-    from scipy.spatial.transform import Rotation
-
-    for k in range(tc.frames):
-        R = Rotation.from_rotvec(axis * w * k).as_matrix() @ R0
-        yield R, t0 + v * k
-
-
 def _tracking(cfg: PoseConfig, rng, log, K, size) -> dict:
+    """The tracking comparison on one sequence: one record per method and frame; each
+    method's figures (the first frame, a full solve for all, left out)."""
     tc = cfg.tracking
     model = make_model(tc.model)
     syms = symmetry_rotations(model.points)
@@ -286,7 +272,22 @@ def _tracking(cfg: PoseConfig, rng, log, K, size) -> dict:
     return out
 
 
+def _trajectory(tc: TrackingTask, rng, K, size, model):
+    """The sequence's true poses ``(R, t)``: constant linear and angular velocity."""
+    R0, t0 = random_pose(rng, K, (tc.distance * model.size, tc.distance * model.size * 1.0001), size,
+                         margin=0.4)
+    axis = rng.standard_normal(3)
+    axis /= np.linalg.norm(axis)
+    v = rng.standard_normal(3)
+    v *= tc.speed * model.size / np.linalg.norm(v)
+    w = np.radians(tc.spin_deg)
+    for k in range(tc.frames):
+        R = Rotation.from_rotvec(axis * w * k).as_matrix() @ R0
+        yield R, t0 + v * k
+
+
 def _gap(track: dict) -> dict:
+    """``evopose`` against the restart-each-frame and carry-over baselines."""
     gap = {}
     if "evopose" not in track:
         return gap
@@ -302,26 +303,24 @@ def _gap(track: dict) -> dict:
     return gap
 
 
-def run(cfg: PoseConfig, seed: int, log) -> dict:
-    rng = np.random.default_rng(seed)
-    K = make_intrinsics(cfg.camera.focal_px, cfg.camera.width / 2.0, cfg.camera.height / 2.0)
-    size = (cfg.camera.width, cfg.camera.height)
-    w0 = timer()
-    static, skipped = _static(cfg, rng, log, K, size)
-    summary: dict = {"static": static}
-    if cfg.tracking.enabled:
-        track = _tracking(cfg, rng, log, K, size)
-        summary["tracking"] = track
-        summary["tracking_gap"] = _gap(track)
-    # The contract's flat view, as in the satellite summary: each method's figures at the top
-    # level — static solves, and the restart-every-frame tracking baseline.
-    summary.update(static)
-    if cfg.tracking.enabled and "evopose_no_tracking" in summary["tracking"]:
-        summary["evopose_no_tracking"] = summary["tracking"]["evopose_no_tracking"]
-    if skipped:
-        summary["skipped"] = skipped
-    summary["wall_s_total"] = timer() - w0
-    return summary
+def _errors(res, R, t, syms) -> tuple[float, float, bool]:
+    re = rotation_error_deg(res.rotation, R, syms)
+    te = float(np.linalg.norm(res.translation - t) / np.linalg.norm(t))
+    return re, te, bool(re < 5.0 and te < 0.05)
+
+
+def _summarise(rows: list[dict]) -> dict:
+    if not rows:
+        return {}
+    rot = [r["rot_err_deg"] for r in rows]
+    tr = [r["trans_err_rel"] for r in rows]
+    return {"success_rate": float(np.mean([r["success"] for r in rows])),
+            "median_rot_err_deg": float(np.median(rot)),
+            "median_trans_err_rel": float(np.median(tr)),
+            "evaluations": float(np.mean([r["evaluations"] for r in rows])),
+            "generations": float(np.mean([r.get("generations", 0) for r in rows])),
+            "wall_s": float(np.mean([r["wall_s"] for r in rows])),
+            "n": len(rows)}
 
 
 def plot(runs, out_dir: Path) -> list[Path]:
@@ -354,17 +353,10 @@ def plot(runs, out_dir: Path) -> list[Path]:
         trecs = [r for r in run_.records if r.get("part") == "tracking"]
         if trecs:
             fig, ax = figure(figsize=(7, 4))
-            for i, m in enumerate(sorted({r["method"] for r in trecs})):
-                per = by_seed(trecs, lambda r, m=m: r["method"] == m)
-                seed_band(ax, [[r["frame"] for r in rr] for rr in per.values()],
-                          [[max(r["rot_err_deg"], 1e-3) for r in rr] for rr in per.values()],
-                          m, colour(i), log=True)
-            ax.set_yscale("log")
-            ax.axhline(5.0, color="k", lw=0.5, ls="--")
-            ax.set_xlabel("frame")
-            ax.set_ylabel("rotation error, deg")
+            pose_error_bands(ax, trecs, "frame", "rot_err_deg", floor=1e-3, threshold=5.0,
+                             ylabel="rotation error, deg")
+            ax.set(xlabel="frame", title=f"tracking: {run_.label}")
             ax.legend(fontsize=7)
-            ax.set_title(f"tracking: {run_.label}")
             paths.append(save(fig, out_dir / f"{run_.label}_tracking_error.png", dpi=100))
     return paths
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.plotting import by_seed, colour, first_seed, pyplot, save, seed_band
+from experiments.plotting import first_seed, pose_error_bands, pyplot, save
 
 __all__ = ["plot"]
 
@@ -17,7 +17,6 @@ def plot(runs, out_dir: Path) -> list[Path]:
     log10 values; phases marked from the first seed's first method) and the 3-D approach
     trajectory of the first seed (a one-seed picture)."""
     plt = pyplot()
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -28,25 +27,16 @@ def plot(runs, out_dir: Path) -> list[Path]:
             continue
         seed0 = first_seed(run_)
         fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        for i, mth in enumerate(methods):
-            per = by_seed(recs, lambda r, m=mth: r["method"] == m)
-            tt = [[r["t"] for r in rr] for rr in per.values()]
-            seed_band(axes[0], tt, [[max(r["rot_err_deg"], 1e-3) for r in rr] for rr in per.values()],
-                      mth, colour(i), log=True, lw=0.8)
-            seed_band(axes[1], tt, [[max(r["trans_err_rel"], 1e-5) for r in rr] for rr in per.values()],
-                      None, colour(i), log=True, lw=0.8)
-        for ax in axes:
-            ax.set_yscale("log")
+        pose_error_bands(axes[0], recs, "t", "rot_err_deg", floor=1e-3, threshold=5,
+                         ylabel="rotation error, deg", lw=0.8)
+        pose_error_bands(axes[1], recs, "t", "trans_err_rel", floor=1e-5, threshold=0.05,
+                         ylabel="translation error / range", labels=False, lw=0.8)
         first = [r for r in recs if r["method"] == methods[0] and r["seed"] == seed0]
         for i in range(1, len(first)):
             if first[i]["phase"] != first[i - 1]["phase"]:
                 for ax in axes:
                     ax.axvline(first[i]["t"], color="grey", lw=0.5, ls=":")
                 axes[0].text(first[i]["t"], 90, first[i]["phase"], fontsize=6, rotation=90, va="top")
-        axes[0].axhline(5, color="k", lw=0.5, ls="--")
-        axes[1].axhline(0.05, color="k", lw=0.5, ls="--")
-        axes[0].set_ylabel("rotation error, deg")
-        axes[1].set_ylabel("translation error / range")
         axes[1].set_xlabel(f"time, s (phases: seed {seed0}, {methods[0]})")
         axes[0].legend(fontsize=7)
         axes[0].set_title(f"satellite relative navigation: {run_.label}")
@@ -65,10 +55,8 @@ def plot(runs, out_dir: Path) -> list[Path]:
         span = np.maximum(xyz.max(axis=0) - xyz.min(axis=0), 1.0)
         span = np.maximum(span, 0.25 * span.max())  # keep a flat orbit-plane path readable
         ax.set_box_aspect(tuple(span / span.max()))  # equal metres in the orbit plane
-        ax.set_xlabel("V-bar y, m")
-        ax.set_ylabel("R-bar x, m")
-        ax.set_zlabel("orbit normal z, m")
+        ax.set(xlabel="V-bar y, m", ylabel="R-bar x, m", zlabel="orbit normal z, m",
+               title=f"approach trajectory (LVLH), seed {seed0}")
         ax.legend(fontsize=6)
-        ax.set_title(f"approach trajectory (LVLH), seed {seed0}")
         paths.append(save(fig, out_dir / f"{run_.label}_trajectory.png", dpi=100))
     return paths

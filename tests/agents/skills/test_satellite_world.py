@@ -6,22 +6,11 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from agents.skills import (
-    AlphaBeta,
-    AttitudeFilter,
-    TumblingBody,
-    angle_between_deg,
-    camera_rotation,
-    cw_accel,
-    cw_stm,
-    docking_attitude_error_deg,
-    facing_port,
-    great_circle,
-    mean_motion,
-    render_corners,
-    slew,
-    synchronised_reference,
-)
+from agents.skills import TumblingBody, cw_accel, cw_stm, mean_motion
+from agents.skills import camera_rotation, render_corners
+from agents.skills import AlphaBeta, AttitudeFilter
+from agents.skills import angle_between_deg, docking_attitude_error_deg, facing_port, great_circle, slew
+from agents.skills import synchronised_reference
 from agents.skills.evopose_problem import chromosome_from_pose, make_intrinsics, project
 from agents.skills.evopose_scenes import make_model, rotation_error_deg, symmetry_rotations
 
