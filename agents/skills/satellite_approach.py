@@ -196,7 +196,8 @@ def approach_profile(t_in: float, mission: ApproachMission) -> tuple[float, floa
     """Distance to the target centre, its rate and acceleration on the final approach after
     ``t_in`` s: ``approach_speed`` from ``inspection_range``, then an exponential braking onto
     ``capture_range`` (speed continuous, so the PD does not overshoot into the keep-out sphere)."""
-    v0, lam, rc, r_i = mission.approach_speed, APPROACH_BRAKING, mission.capture_range, mission.inspection_range
+    v0, lam = mission.approach_speed, APPROACH_BRAKING
+    rc, r_i = mission.capture_range, mission.inspection_range
     d1 = rc + v0 / lam
     t1 = max(0.0, (r_i - d1) / v0)
     if t_in < t1:

@@ -27,8 +27,8 @@ them (``schema.py``, ``run.py``), records every step and plots (``plots.py``).
 
 **Ports.** The satellite model looks the same after a 180 deg turn about any body axis, so the
 image cannot tell its +x face from its -x face: the target carries a port on both, and the
-chaser docks with the one facing it (:data:`agents.skills.satellite_world.PORT_AXES_BODY`). The corridor along
-body x is clear of the solar panels.
+chaser docks with the one facing it (:data:`agents.skills.satellite_world.PORT_AXES_BODY`).
+The corridor along body x is clear of the solar panels.
 
 **Cameras.** A far-range camera (``camera.focal_px``) and a wide-angle near-range camera
 (``camera.near_focal_px``) on the same boresight; the near one images the target while the
@@ -42,13 +42,13 @@ a stale rate once the fits were lost); the pose track carries over the switch
 final approach at the first step whose estimated range is within 0.1 m of ``capture_range``
 (the capture mechanism's reach from the target centre) and, for attitude guidance, whose
 go / no-go on the estimates passes: an attitude fix at most
-:data:`~agents.skills.satellite_approach.FRESH_FIX_S` s old, the docking
-axis within half ``attitude_tolerance_deg`` of the estimated port axis, the estimated lateral
-offset from that axis below half ``capture_tolerance`` (a no-go keeps flying). The contact
-docks when, with ``p`` the true axis of the port facing the chaser: the range error along
-``p`` and the lateral offset from it are both <= ``capture_tolerance`` (m), the chaser's speed
-relative to the target's surface there (``|v - w x r|``) is <= ``capture_speed`` (m/s), and
-the angle between the chaser's docking axis and ``-p`` is <= ``attitude_tolerance_deg``
+:data:`~agents.skills.satellite_approach.FRESH_FIX_S` s old, the docking axis within half
+``attitude_tolerance_deg`` of the estimated port axis, the estimated lateral offset from that
+axis below half ``capture_tolerance`` (a no-go keeps flying). The contact docks when, with
+``p`` the true axis of the port facing the chaser: the range error along ``p`` and the lateral
+offset from it are both <= ``capture_tolerance`` (m), the chaser's speed relative to the
+target's surface there (``|v - w x r|``) is <= ``capture_speed`` (m/s), and the angle
+between the chaser's docking axis and ``-p`` is <= ``attitude_tolerance_deg``
 (default 5 deg, a typical docking-mechanism misalignment limit). A failed contact ends the
 mission (``final_phase = "contact_failed"``); no contact by ``max_time_s`` is a timeout; a
 true range below ``keep_out`` is a collision.
