@@ -1,7 +1,9 @@
 """The online ecosystem: modular robots that live, learn, mate, die and are recycled in one
 pybullet world, hands-free (seed 000, part 3: online ecosystem, robot school, real mating and
-the EvoSphere features)."""
+the EvoSphere features), and an evolved body's measured gait as the capabilities record with
+which it joins a team (:func:`walker_capabilities`)."""
 
+from ecosystem.capabilities import walker_capabilities
 from ecosystem.individual import Individual, learned_genome
 from ecosystem.lineage import Lineage, LineageEntry
 from ecosystem.loop import Ecosystem, descriptor, diversity
@@ -23,5 +25,5 @@ __all__ = [
     "child_genome", "conservation_error", "descriptor", "detach", "diversity", "draw_fault",
     "feed", "heritable", "learn_stage", "learned_genome", "mating_pairs", "module_counts",
     "motion_mismatch", "relearn", "rollout", "school", "settings_from_dict", "stage_fitness",
-    "viability_test", "willing",
+    "viability_test", "walker_capabilities", "willing",
 ]

@@ -1,11 +1,13 @@
 """Modular robots: module types, the tree genome and its operators, the pybullet body
-builder, CPG + network brains, rollouts and the search loops that evolve them, and 3-D
-pictures of a body (TinyRenderer)."""
+builder, CPG + network brains, rollouts and the search loops that evolve them, an evolved
+body's measured gait (speed and energy per metre on flat and rough ground), and 3-D pictures
+of a body (TinyRenderer)."""
 
 from modules.bodies import FIXED_BODIES, fixed_body, quadruped, snake
 from modules.bullet import DirectClient, connect_direct
 from modules.brain import BrainBatch, cpg_structure, sensor_inputs
 from modules.evolve import Generation, SearchResult, evolve_bodies, evolve_brain, random_search
+from modules.gait import ROUGH, ROUGH_SEEDS, GaitFigures, body_reach, measure_gait, rough_terrain_for
 from modules.genome import BrainParams, Genome, InvalidGenome, Node, Placed, layout, validate
 from modules.operators import (MUTATIONS, crossover, mutate, param_bounds, param_vector,
                                random_brain, random_genome, random_params, with_params)
@@ -19,11 +21,13 @@ from modules.terrain import RoughTerrain, add_heightfield, height_at, terrain_he
 
 __all__ = [
     "BRICK", "CELL", "FACES", "FIXED_BODIES", "HEAD", "JOINT", "MODULE_TYPES", "MUTATIONS",
-    "BrainBatch", "BrainParams", "DirectClient", "Generation", "Genome", "InvalidGenome", "ModuleType", "Node",
-    "Placed", "Robot", "RolloutResult", "RoughTerrain", "SearchResult", "World", "apply_targets", "build",
-    "connect_direct", "cpg_structure", "crossover", "evaluate_json", "evolve_bodies", "evolve_brain",
-    "add_heightfield", "fixed_body", "head_poses", "height_at", "joint_states", "layout", "module_type", "mutate",
-    "param_bounds", "param_vector", "quadruped", "random_brain", "random_genome",
-    "random_params", "random_search", "read_ranges", "remove", "render_body", "sensor_inputs", "simulate",
-    "snake", "terrain_heights", "validate", "with_params",
+    "ROUGH", "ROUGH_SEEDS", "BrainBatch", "BrainParams", "DirectClient", "GaitFigures",
+    "Generation", "Genome", "InvalidGenome", "ModuleType", "Node", "Placed", "Robot",
+    "RolloutResult", "RoughTerrain", "SearchResult", "World", "apply_targets", "build",
+    "connect_direct", "cpg_structure", "crossover", "evaluate_json", "evolve_bodies",
+    "evolve_brain", "add_heightfield", "body_reach", "fixed_body", "head_poses", "height_at",
+    "joint_states", "layout", "measure_gait", "module_type", "mutate", "param_bounds",
+    "param_vector", "quadruped", "random_brain", "random_genome", "random_params",
+    "random_search", "read_ranges", "remove", "render_body", "rough_terrain_for",
+    "sensor_inputs", "simulate", "snake", "terrain_heights", "validate", "with_params",
 ]

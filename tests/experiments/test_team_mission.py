@@ -8,9 +8,10 @@ import pytest
 from pydantic import ValidationError
 
 from agents.skill_registry import BUNDLED_FIGURES, load_figures_file
-from experiments.evolved import evolved_capabilities, load_genome, measure_gait
+from experiments.evolved import evolved_capabilities, load_genome
 from experiments.kinds.team_mission import DATA, TeamMissionConfig, run
 from experiments.runlog import SeedLog
+from modules import measure_gait
 from modules.genome import Genome
 
 CONFIG = Path(__file__).resolve().parents[2] / "experiments" / "configs" / "team_mission.toml"
@@ -182,19 +183,19 @@ def _loco_run(tmp_path, finals):
 
 
 def test_evolved_export_measures_speed_from_the_genomes_own_gait(tmp_path):
-    from modules import quadruped, simulate
+    from modules import quadruped
     walker = Genome.from_json(WALKER.read_text())
     other = quadruped()
     d = _loco_run(tmp_path, [("coevolution", 0, 0.9, walker), ("random", 0, 0.1, other)])
     g, origin = load_genome(d, "best")
     assert g.hash() == walker.hash() and origin["method"] == "coevolution"
-    cap = evolved_capabilities("w", (1.0, 2.0), run=d, individual="best")
-    ref = simulate([walker], 3.0, control_hz=60.0, settle=0.5)[0].speed
-    assert cap.locomotion.speed == pytest.approx(ref, rel=1e-12)   # measured, not the logged 0.9
+    cap = evolved_capabilities("w", (1.0, 2.0), run=d, individual="best", terrain=("flat",))
+    gait = measure_gait(walker)       # modules.gait: equal to modules.simulate's speed (tests/modules)
+    assert cap.locomotion.speed == pytest.approx(gait["speed"], rel=1e-12)   # measured, not the logged 0.9
     assert cap.locomotion.speed != 0.9
-    gait = measure_gait(walker)
     assert cap.locomotion.energy_per_m == pytest.approx(gait["energy_j"] / gait["distance_m"])
     assert gait["energy_j"] > 0 and dict(cap.origin)["hash"] == walker.hash()
+    assert dict(cap.origin)["method"] == "coevolution" and dict(cap.origin)["logged_speed"] == "0.9"
     assert load_genome(d, "random")[0].hash() == other.hash()
     assert load_genome(d, "random:0")[0].hash() == other.hash()
 
