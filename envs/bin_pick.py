@@ -73,6 +73,7 @@ WALL_H = 0.05
 FINGER_LEN = 0.05
 MAX_OPEN = 0.045  # half-opening of the fingers (m): 9 cm stroke
 MARKER_OFFSET = np.array([0.0, 0.035, -0.075])  # magenta marker on the palm, tool frame (m)
+MARKER_RADIUS = 0.012  # radius of that spherical marker (m)
 CHANNELS = ("rgb", "depth")
 DT = 1 / 240
 #: the gripper's collision hull in the tool frame (m): palm and both fingers at full opening
@@ -136,7 +137,7 @@ def arm_urdf(arm: Arm = SEED_ARM) -> str:
                  f'</geometry></visual><collision>{_origin((0, 0, -0.01))}<geometry>'
                  f'<box size="0.11 0.04 0.02"/></geometry></collision>'
                  f'<visual>{_origin(MARKER_OFFSET - (0, 0, palm_z - last.d))}'
-                 f'<geometry><sphere radius="0.012"/></geometry>'
+                 f'<geometry><sphere radius="{MARKER_RADIUS}"/></geometry>'
                  f'<material name="marker"><color rgba="1 0 1 1"/></material></visual></link>')
     parts.append(f'<joint name="palm_fix" type="fixed"><parent link="{prev}"/>'
                  f'<child link="palm"/>{_origin((0, 0, palm_z))}</joint>')

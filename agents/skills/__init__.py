@@ -1,7 +1,7 @@
 from agents.skills.evopose import EvoPoseConfig, PoseResult, PoseTracker, estimate_pose  # noqa: E501
 from agents.skills.pointcloud import deproject, voxel_downsample, uniform_downsample, remove_statistical_outliers, estimate_normals, normalise, sample_mesh_area_weighted, sample_mesh_poisson_disk, read_ply, write_ply  # noqa: E501
 from agents.skills.ppf import PPFMatcher, ppf_feature  # noqa: E501
-from agents.skills.calibration import fit_extrinsics, find_colour_centre, hsv_mask, calibration_error, calibrate_intrinsics  # noqa: E501
+from agents.skills.calibration import fit_extrinsics, find_colour_centre, hsv_mask, marker_centre, calibration_error, calibrate_intrinsics  # noqa: E501
 from agents.skills.arm import SEED_ARM, forward_kinematics, solve_ik, top_down_ik, choose_reachable_grasp, joint_trajectory, quintic_duration, pick_motion_time, repeatability_report  # noqa: E501
 from agents.skills.link import ControllerServer, LinkClient, LinkError, MessageError  # noqa: E501
 from agents.skills.evopose_capability import NO_POSE, PoseCapability, measure_pose_capability  # noqa: E501

@@ -6,6 +6,11 @@
   matching pixels (scipy.ndimage), in pixel coordinates ``(u, v)``; the RGB -> HSV conversion
   is the usual hexcone model with H in degrees [0, 360) and S, V in [0, 1], written in numpy
   (OpenCV is a benchmark-only peer).
+* :func:`marker_centre`: the camera-frame centre (m) of a spherical marker of known radius from
+  one RGB-D view: the HSV blob's pixels (its rim eroded) are deprojected (eqs. 9-10) and a
+  sphere of that radius is fitted to them by Gauss-Newton (at most 10 steps, from the points'
+  mean pushed one radius along its ray), which is not biased by the marker's visible side or by
+  partial occlusion the way a blob centroid with one depth value is.
 * :func:`fit_extrinsics`: eye-to-hand extrinsics from corresponding camera and robot points by
   the regularised pseudo-inverse of eqs. (15)-(18), one row of P at a time:
   ``P_k = X_cam^T (X_cam X_cam^T + lam I)^-1 X_robot,k``. The result is the general affine P of
@@ -29,6 +34,7 @@ __all__ = [
     "rgb_to_hsv",
     "hsv_mask",
     "find_colour_centre",
+    "marker_centre",
     "fit_extrinsics",
     "apply_transform",
     "CalibrationError",
@@ -92,6 +98,37 @@ def find_colour_centre(rgb: np.ndarray, hue: tuple[float, float],
         return None
     v, u = np.nonzero(lab == k)
     return float(u.mean()), float(v.mean())
+
+
+def marker_centre(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, radius: float,
+                  hue: tuple[float, float] = (285, 315), sat: tuple[float, float] = (0.5, 1.0),
+                  min_pixels: int = 15) -> np.ndarray | None:
+    """Camera-frame centre (m) of the spherical marker of ``radius`` (m) whose colour is
+    ``hue``/``sat`` in ``rgb``, from the metric ``depth`` image (m, 0 = no return) and the
+    intrinsics ``K`` (see module docstring), or ``None`` when no blob of that colour, or fewer
+    than ``min_pixels`` of its eroded pixels with depth, are seen."""
+    mask = hsv_mask(rgb, hue=hue, sat=sat)
+    lab, n = ndimage.label(mask)
+    if n == 0:
+        return None
+    k = int(np.argmax(np.bincount(lab.ravel())[1:])) + 1
+    blob = ndimage.binary_erosion(lab == k)          # drop the blended rim pixels
+    v, u = np.nonzero(blob & (depth > 0))
+    if len(v) < min_pixels:
+        return None
+    z = depth[v, u].astype(float)
+    pts = np.column_stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
+    ray = pts.mean(axis=0)
+    c = pts.mean(axis=0) + radius * ray / np.linalg.norm(ray)
+    for _ in range(10):
+        d = pts - c
+        r = np.linalg.norm(d, axis=1)
+        J = -d / r[:, None]
+        step = np.linalg.lstsq(J, -(r - radius), rcond=None)[0]
+        c = c + step
+        if np.linalg.norm(step) < 1e-7:
+            break
+    return c
 
 
 def fit_extrinsics(camera_points: np.ndarray, robot_points: np.ndarray, lam: float = 1e-4

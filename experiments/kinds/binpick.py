@@ -1,10 +1,11 @@
 """Experiment kind ``binpick``: the seed's bin-picking cell end to end (seed 001, Fig. 2).
 
-Per seed: one :class:`envs.bin_pick.BinPickEnv` cell is calibrated eye-to-hand — the arm shows
-its palm marker at ``calibration.pairs + calibration.test_pairs`` random poses over the bin, the
-HSV filter finds the marker in each RGB image, its depth gives the camera point (eqs. 9-10,
-plus the marker radius along the ray) and forward kinematics the robot point; P comes from
-the regularised pseudo-inverse (eqs. 15-18) on the first ``pairs`` and is tested on the rest.
+Per seed: one :class:`envs.bin_pick.BinPickEnv` cell is calibrated eye-to-hand by
+:func:`envs.calibrate_bin_pick` — the arm shows its palm marker at ``calibration.pairs +
+calibration.test_pairs`` random poses over the bin, the HSV filter finds the marker in each RGB
+image, its depth gives the camera point (eqs. 9-10, plus the marker radius along the ray) and
+forward kinematics the robot point; P comes from the regularised pseudo-inverse (eqs. 15-18) on
+the first ``pairs`` and is tested on the rest.
 A :class:`agents.skills.link.ControllerServer` (the arm controller: IK and motion) is started on
 127.0.0.1 and the vision host talks to it through a :class:`LinkClient` for every pick.
 
@@ -37,15 +38,14 @@ from pydantic import Field, field_validator
 from agents.skills.arm import choose_reachable_grasp, repeatability_report, top_down_ik
 from agents.skills.bin_picking import BinPickingSkill, Workspace
 from agents.skills.bin_scene import SHAPES, adds_error, make_shape
-from agents.skills.calibration import calibration_error, find_colour_centre, fit_extrinsics
 from agents.skills.link import ControllerServer, LinkClient
 from envs.bin_pick import BIN_CENTRE, BIN_SIZE, BinPickEnv
+from envs.bin_pick_calibration import calibrate_bin_pick
 from experiments.plotting import by_seed, colour, figure, first_seed, pyplot, save, seed_bars
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 from experiments.runlog import timer
 
 STAGES = ("capture", "preprocess", "matching", "planning", "motion")
-MARKER_RADIUS = 0.012  # the palm marker of envs.bin_pick (m)
 
 
 class Task(StrictModel):
@@ -96,76 +96,6 @@ WORKSPACE = Workspace((BIN_CENTRE[0] - BIN_SIZE / 2, BIN_CENTRE[0] + BIN_SIZE / 
                       (BIN_CENTRE[1] - BIN_SIZE / 2, BIN_CENTRE[1] + BIN_SIZE / 2), 0.005)
 
 
-def calibrate(env: BinPickEnv, rng: np.random.Generator, n_fit: int, n_test: int, lam: float
-              ) -> tuple[np.ndarray, dict]:
-    """Eye-to-hand calibration with the palm marker; returns P (camera -> robot) and errors."""
-    K = env.K
-    cam, rob = [], []
-    tries = 0
-    while len(cam) < n_fit + n_test:
-        tries += 1
-        if tries > 4 * (n_fit + n_test):
-            raise RuntimeError(f"calibration found the marker in only {len(cam)} of {tries} views")
-        p = np.array([rng.uniform(0.32, 0.48), rng.uniform(-0.08, 0.08), rng.uniform(0.10, 0.26)])
-        # turn the palm's marker (on tool +y) sideways, towards the camera's centre line, so
-        # that the forearm, which hangs between the camera and the palm, does not hide it
-        yaw = (np.pi if p[1] < 0 else 0.0) + rng.uniform(-0.4, 0.4)
-        ik = top_down_ik(p, float(yaw))
-        if not ik.reachable:
-            continue
-        env.move_arm(ik.q)
-        img = env.capture(rng)
-        c = find_colour_centre(img["rgb"], hue=(285, 315), sat=(0.5, 1.0), min_pixels=15)
-        if c is None:
-            continue
-        centre = _marker_centre(img["rgb"], img["depth"], K)
-        if centre is None:
-            continue
-        cam.append(centre)
-        rob.append(env.marker_position())
-    cam, rob = np.array(cam), np.array(rob)
-    P = fit_extrinsics(cam[:n_fit], rob[:n_fit], lam=lam)
-    err = calibration_error(P, cam[n_fit:], rob[n_fit:])
-    truth = np.linalg.norm(P - env.cam_to_world)
-    env.move_arm(env.home)
-    return P, {"max_mean_mm": err.max_mean * 1000, "mean_abs_mm": (err.mean_abs * 1000).tolist(),
-               "max_abs_mm": (err.max_abs * 1000).tolist(), "views": tries,
-               "P_minus_true_frobenius": float(truth)}
-
-
-def _marker_centre(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray) -> np.ndarray | None:
-    """Camera-frame centre (m) of the spherical marker: the HSV blob's pixels are deprojected
-    (eqs. 9-10) and a sphere of the known radius is fitted to them (Gauss-Newton), which is
-    not biased by the marker's visible side or by partial occlusion the way a blob centroid
-    with one depth value is."""
-    from scipy import ndimage
-
-    from agents.skills.calibration import hsv_mask
-
-    mask = hsv_mask(rgb, hue=(285, 315), sat=(0.5, 1.0))
-    lab, n = ndimage.label(mask)
-    if n == 0:
-        return None
-    k = int(np.argmax(np.bincount(lab.ravel())[1:])) + 1
-    blob = ndimage.binary_erosion(lab == k)          # drop the blended rim pixels
-    v, u = np.nonzero(blob & (depth > 0))
-    if len(v) < 15:
-        return None
-    z = depth[v, u].astype(float)
-    pts = np.column_stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
-    ray = pts.mean(axis=0)
-    c = pts.mean(axis=0) + MARKER_RADIUS * ray / np.linalg.norm(ray)
-    for _ in range(10):
-        d = pts - c
-        r = np.linalg.norm(d, axis=1)
-        J = -d / r[:, None]
-        step = np.linalg.lstsq(J, -(r - MARKER_RADIUS), rcond=None)[0]
-        c = c + step
-        if np.linalg.norm(step) < 1e-7:
-            break
-    return c
-
-
 def _controller(env: BinPickEnv):
     def handle(msg: dict) -> dict:
         if msg["type"] == "pick":
@@ -186,8 +116,8 @@ def run(cfg: BinPickConfig, seed: int, log) -> dict:
                      depth_noise=cfg.task.depth_noise, fast_motion=False)
     env.reset(seed=int(rng.integers(2 ** 31)))
     w0 = timer()
-    P, cal = calibrate(env, rng, cfg.calibration.pairs, cfg.calibration.test_pairs,
-                       cfg.calibration.lam)
+    P, cal = calibrate_bin_pick(env, rng, cfg.calibration.pairs, cfg.calibration.test_pairs,
+                                cfg.calibration.lam)
     log.record(phase="calibration", **{k: v for k, v in cal.items()},
                wall_s=timer() - w0)
     skill = BinPickingSkill(cfg.task.shapes, env.K, P, WORKSPACE,

@@ -14,6 +14,7 @@ from agents.skills.calibration import (
     find_colour_centre,
     fit_extrinsics,
     hsv_mask,
+    marker_centre,
     project,
     rgb_to_hsv,
 )
@@ -50,6 +51,43 @@ def test_colour_centre_of_a_red_disc_on_a_grey_background():
     assert (u, v) == (pytest.approx(101, abs=0.01), pytest.approx(37, abs=0.01))
     assert hsv_mask(img, hue=(100, 140)).sum() == 0
     assert find_colour_centre(img, hue=(100, 140)) is None
+
+
+def _sphere_view(centre, radius, K, shape=(120, 160)):
+    """RGB-D image of a magenta sphere on grey (no depth elsewhere), ray-cast pixel by pixel:
+    the nearer root of |t d - c| = r along each pixel's ray d = K^-1 (u, v, 1)."""
+    vv, uu = np.mgrid[0:shape[0], 0:shape[1]]
+    d = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones(shape)], axis=-1)
+    a = (d * d).sum(-1)
+    b = (d * centre).sum(-1)
+    disc = b * b - a * (centre @ centre - radius ** 2)
+    hit = disc > 0
+    t = np.where(hit, (b - np.sqrt(np.where(hit, disc, 0.0))) / a, 0.0)
+    rgb = np.full(shape + (3,), 128, dtype=np.uint8)
+    rgb[hit] = (255, 0, 255)
+    return rgb, np.where(hit, t, 0.0)                # depth = z of the hit point (d has z = 1)
+
+
+def test_marker_centre_fits_the_sphere_not_its_visible_side():
+    K = np.array([[200.0, 0, 80], [0, 200.0, 60], [0, 0, 1]])
+    c_true = np.array([0.02, -0.01, 0.40])
+    rgb, depth = _sphere_view(c_true, 0.012, K)
+    c = marker_centre(rgb, depth, K, 0.012)
+    assert np.linalg.norm(c - c_true) < 2e-4
+    mean_z = depth[depth > 0].mean()                 # a centroid with one depth sits on the near side
+    assert c[2] - mean_z > 0.008
+    half = depth.copy()
+    half[:, :80] = 0.0                               # half the marker has no depth return
+    assert np.linalg.norm(marker_centre(rgb, half, K, 0.012) - c_true) < 5e-4
+
+
+def test_marker_centre_is_none_without_the_marker_or_its_depth():
+    K = np.array([[200.0, 0, 80], [0, 200.0, 60], [0, 0, 1]])
+    rgb, depth = _sphere_view(np.array([0.0, 0.0, 0.4]), 0.012, K)
+    assert marker_centre(np.full_like(rgb, 128), depth, K, 0.012) is None
+    assert marker_centre(rgb, np.zeros_like(depth), K, 0.012) is None
+    far_rgb, far_depth = _sphere_view(np.array([0.0, 0.0, 3.0]), 0.012, K)   # a few pixels only
+    assert marker_centre(far_rgb, far_depth, K, 0.012) is None
 
 
 def test_extrinsics_recovered_within_the_seeds_1_5_mm_from_40_noise_free_pairs():
