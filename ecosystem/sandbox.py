@@ -17,7 +17,6 @@ collide in pybullet, so the test asks for their closest points).
 
 from __future__ import annotations
 
-import atexit
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +27,7 @@ from ecosystem.world import POST_HEIGHT, POST_RADIUS
 from modules.brain import BrainBatch
 from modules.genome import Genome, layout
 from modules.parts import HEAD
-from modules.phenotype import SOLVER_ITERATIONS, TIME_STEP, World, build, remove
+from modules.phenotype import SOLVER_ITERATIONS, TIME_STEP, WorldPool, build, remove
 
 __all__ = ["SandboxResult", "rollout", "self_collides"]
 
@@ -48,24 +47,9 @@ class SandboxResult:
     self_collision: bool
 
 
-_POOL: list[World] = []
-
-
-def _worlds(n: int, time_step: float, solver_iterations: int) -> list[World]:
-    """``n`` pooled worlds with the given physics (a world whose physics differ is rebuilt)."""
-    while len(_POOL) < n:
-        _POOL.append(World(time_step=time_step, solver_iterations=solver_iterations))
-    for w in _POOL[:n]:
-        if w.time_step != time_step or w.solver_iterations != solver_iterations:
-            w.time_step, w.solver_iterations = float(time_step), int(solver_iterations)
-    return _POOL[:n]
-
-
-@atexit.register
-def _close() -> None:
-    for w in _POOL:
-        w.close()
-    _POOL.clear()
+#: the sandbox's own worlds (apart from :func:`modules.simulate`'s: their physics may differ)
+_POOL = WorldPool()
+_worlds = _POOL.take
 
 
 def self_collides(robot, genome: Genome, penetration: float) -> bool:

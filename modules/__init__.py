@@ -13,8 +13,8 @@ from modules.operators import (MUTATIONS, crossover, mutate, param_bounds, param
                                random_brain, random_genome, random_params, with_params)
 from modules.parts import (BRICK, CELL, FACES, HEAD, JOINT, MODULE_TYPES, ModuleType,
                            module_type)
-from modules.phenotype import (Robot, World, apply_targets, build, head_poses, joint_states,
-                               read_ranges, remove)
+from modules.phenotype import (Robot, World, WorldPool, apply_targets, build, head_poses,
+                               joint_states, read_ranges, remove)
 from modules.render import render_body
 from modules.simulate import RolloutResult, evaluate_json, simulate
 from modules.terrain import RoughTerrain, add_heightfield, height_at, terrain_heights
@@ -23,8 +23,8 @@ __all__ = [
     "BRICK", "CELL", "FACES", "FIXED_BODIES", "HEAD", "JOINT", "MODULE_TYPES", "MUTATIONS",
     "ROUGH", "ROUGH_SEEDS", "BrainBatch", "BrainParams", "DirectClient", "GaitFigures",
     "Generation", "Genome", "InvalidGenome", "ModuleType", "Node", "Placed", "Robot",
-    "RolloutResult", "RoughTerrain", "SearchResult", "World", "apply_targets", "build",
-    "connect_direct", "cpg_structure", "crossover", "evaluate_json", "evolve_bodies",
+    "RolloutResult", "RoughTerrain", "SearchResult", "World", "WorldPool", "apply_targets",
+    "build", "connect_direct", "cpg_structure", "crossover", "evaluate_json", "evolve_bodies",
     "evolve_brain", "add_heightfield", "body_reach", "fixed_body", "head_poses", "height_at",
     "joint_states", "layout", "measure_gait", "module_type", "mutate", "param_bounds",
     "param_vector", "quadruped", "random_brain", "random_genome", "random_params",

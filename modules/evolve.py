@@ -68,6 +68,35 @@ def _check_budget(evaluations: int, batch: int) -> None:
         raise ValueError(f"population sizes must be ints >= 1, got {batch!r}")
 
 
+@dataclass
+class _Progress:
+    """The loops' shared bookkeeping: evaluations used, the best genome so far and its speed,
+    and one :class:`Generation` report per generation (to ``history`` and ``on_generation``)."""
+
+    on_generation: Callable[[Generation], None] | None
+    best: float = -np.inf
+    best_genome: Genome | None = None
+    used: int = 0
+    history: list[Generation] = field(default_factory=list)
+
+    def evaluated(self, genomes: list[Genome], f: np.ndarray) -> None:
+        """Count ``genomes`` (speeds ``f``) and keep the first fastest if it beats the best."""
+        self.used += len(genomes)
+        i = int(np.argmax(f))
+        if f[i] > self.best:
+            self.best, self.best_genome = float(f[i]), genomes[i]
+
+    def report(self, g: int, f: np.ndarray) -> None:
+        """Report generation ``g``, whose genomes had speeds ``f``."""
+        rep = Generation(g, self.used, self.best, float(np.mean(f)), float(np.max(f)), self.best_genome)
+        self.history.append(rep)
+        if self.on_generation is not None:
+            self.on_generation(rep)
+
+    def result(self) -> SearchResult:
+        return SearchResult(self.best_genome, float(self.best), self.used, self.history)
+
+
 def _tournament(fit: np.ndarray, k: int, rng: np.random.Generator) -> int:
     idx = rng.integers(len(fit), size=k)
     return int(idx[np.argmax(fit[idx])])
@@ -80,26 +109,17 @@ def evolve_bodies(evaluate: BatchFitness, rng: np.random.Generator, *, evaluatio
     """(mu + lambda) co-evolution of body and brain; see the module docstring."""
     _check_budget(evaluations, mu)
     _check_budget(evaluations, lam)
-    hist: list[Generation] = []
     n0 = min(mu, evaluations)
     pop = [random_genome(rng, max_modules=max_modules, max_depth=max_depth) for _ in range(n0)]
     fit = np.asarray(evaluate(pop), dtype=float)
-    used = n0
     age = np.zeros(n0)
     b = int(np.argmax(fit))
-    best, best_g = float(fit[b]), pop[b]
-
-    def report(g: int, f: np.ndarray) -> None:
-        rep = Generation(g, used, best, float(np.mean(f)), float(np.max(f)), best_g)
-        hist.append(rep)
-        if on_generation is not None:
-            on_generation(rep)
-
-    report(0, fit)
+    prog = _Progress(on_generation, float(fit[b]), pop[b], n0)
+    prog.report(0, fit)
     g = 0
-    while used < evaluations:
+    while prog.used < evaluations:
         g += 1
-        n = min(lam, evaluations - used)
+        n = min(lam, evaluations - prog.used)
         kids = []
         for _ in range(n):
             a = pop[_tournament(fit, tournament, rng)]
@@ -109,18 +129,15 @@ def evolve_bodies(evaluate: BatchFitness, rng: np.random.Generator, *, evaluatio
                 c = a.copy()
             kids.append(mutate(c, rng))
         kf = np.asarray(evaluate(kids), dtype=float)
-        used += n
-        i = int(np.argmax(kf))
-        if kf[i] > best:
-            best, best_g = float(kf[i]), kids[i]
+        prog.evaluated(kids, kf)
         allg = pop + kids
         allf = np.concatenate([fit, kf])
         alla = np.concatenate([age + 1, np.zeros(n)])
         order = np.lexsort((-alla, -allf))[:mu]
         pop = [allg[j] for j in order]
         fit, age = allf[order], alla[order]
-        report(g, kf)
-    return SearchResult(best_g, best, used, hist)
+        prog.report(g, kf)
+    return prog.result()
 
 
 def evolve_brain(evaluate: BatchFitness, body: Genome, rng: np.random.Generator, *,
@@ -133,26 +150,19 @@ def evolve_brain(evaluate: BatchFitness, body: Genome, rng: np.random.Generator,
                                   tournament=tournament, mutation_rate=0.2,
                                   mutation_sigma=0.1),
             init=param_vector(body))
-    hist: list[Generation] = []
-    used, g = 0, 0
-    best, best_g = -np.inf, body
-    while used < evaluations:
+    prog = _Progress(on_generation, best_genome=body)
+    g = 0
+    while prog.used < evaluations:
         x = ea.ask()
-        n = min(len(x), evaluations - used)
+        n = min(len(x), evaluations - prog.used)
         genomes = [with_params(body, row) for row in x[:n]]
         f = np.asarray(evaluate(genomes), dtype=float)
-        used += n
-        i = int(np.argmax(f))
-        if f[i] > best:
-            best, best_g = float(f[i]), genomes[i]
+        prog.evaluated(genomes, f)
         if n == len(x):
             ea.tell(-f)
-        rep = Generation(g, used, best, float(np.mean(f)), float(np.max(f)), best_g)
-        hist.append(rep)
-        if on_generation is not None:
-            on_generation(rep)
+        prog.report(g, f)
         g += 1
-    return SearchResult(best_g, float(best), used, hist)
+    return prog.result()
 
 
 def random_search(evaluate: BatchFitness, rng: np.random.Generator, *, evaluations: int,
@@ -161,12 +171,11 @@ def random_search(evaluate: BatchFitness, rng: np.random.Generator, *, evaluatio
                   on_generation: Callable[[Generation], None] | None = None) -> SearchResult:
     """Random search with the same budget: random genomes (or random brains on ``body``)."""
     _check_budget(evaluations, batch)
-    hist: list[Generation] = []
-    used, g = 0, 0
-    best, best_g = -np.inf, None
+    prog = _Progress(on_generation)
+    g = 0
     bounds = param_bounds(body) if body is not None else None
-    while used < evaluations:
-        n = min(batch, evaluations - used)
+    while prog.used < evaluations:
+        n = min(batch, evaluations - prog.used)
         if body is None:
             genomes = [random_genome(rng, max_modules=max_modules, max_depth=max_depth)
                        for _ in range(n)]
@@ -174,13 +183,7 @@ def random_search(evaluate: BatchFitness, rng: np.random.Generator, *, evaluatio
             genomes = [with_params(body, rng.uniform(bounds[:, 0], bounds[:, 1]))
                        for _ in range(n)]
         f = np.asarray(evaluate(genomes), dtype=float)
-        used += n
-        i = int(np.argmax(f))
-        if f[i] > best:
-            best, best_g = float(f[i]), genomes[i]
-        rep = Generation(g, used, best, float(np.mean(f)), float(np.max(f)), best_g)
-        hist.append(rep)
-        if on_generation is not None:
-            on_generation(rep)
+        prog.evaluated(genomes, f)
+        prog.report(g, f)
         g += 1
-    return SearchResult(best_g, float(best), used, hist)
+    return prog.result()

@@ -27,6 +27,7 @@ one robot do not collide with each other; the lattice check keeps their rest pos
 
 from __future__ import annotations
 
+import atexit
 import math
 from dataclasses import dataclass, field
 
@@ -38,8 +39,8 @@ from modules.genome import Genome, layout, validate
 from modules.parts import CELL, FACE_DIRS, HEAD, MODULE_TYPES, face_rotation
 from modules.terrain import RoughTerrain, add_heightfield, terrain_heights
 
-__all__ = ["World", "Robot", "build", "remove", "read_ranges", "head_poses", "apply_targets",
-           "joint_states", "TIME_STEP", "SOLVER_ITERATIONS", "SERVO_KP"]
+__all__ = ["World", "WorldPool", "Robot", "build", "remove", "read_ranges", "head_poses",
+           "apply_targets", "joint_states", "TIME_STEP", "SOLVER_ITERATIONS", "SERVO_KP"]
 
 TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 50
@@ -155,6 +156,35 @@ class World:
             self.close()
         except Exception:  # pragma: no cover
             pass
+
+
+class WorldPool:
+    """Worlds kept for reuse in one process: opening a pybullet client costs about 150 ms, so
+    rollouts take pooled worlds and reset them instead; the pool closes them at interpreter
+    exit. Iterating a pool gives its worlds."""
+
+    def __init__(self) -> None:
+        self.worlds: list[World] = []
+        atexit.register(self.close)
+
+    def take(self, n: int, time_step: float = TIME_STEP,
+             solver_iterations: int = SOLVER_ITERATIONS) -> list[World]:
+        """``n`` pooled worlds (opened as needed) with this physics: a pooled world whose physics
+        differ is given these, which take effect at its next :meth:`World.reset`."""
+        while len(self.worlds) < n:
+            self.worlds.append(World(time_step=time_step, solver_iterations=solver_iterations))
+        for w in self.worlds[:n]:
+            if w.time_step != time_step or w.solver_iterations != solver_iterations:
+                w.time_step, w.solver_iterations = float(time_step), int(solver_iterations)
+        return self.worlds[:n]
+
+    def close(self) -> None:
+        for w in self.worlds:
+            w.close()
+        self.worlds.clear()
+
+    def __iter__(self):
+        return iter(self.worlds)
 
 
 @dataclass

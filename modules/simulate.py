@@ -27,7 +27,6 @@ on any evaluator.
 
 from __future__ import annotations
 
-import atexit
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -35,7 +34,7 @@ import numpy as np
 from modules.brain import BrainBatch, sensor_inputs
 from modules.genome import Genome
 from modules.parts import HEAD
-from modules.phenotype import (World, apply_targets, build, head_poses, joint_states,
+from modules.phenotype import (WorldPool, apply_targets, build, head_poses, joint_states,
                                read_ranges, remove)
 
 __all__ = ["RolloutResult", "simulate", "evaluate_json"]
@@ -127,22 +126,9 @@ def simulate(genomes: list[Genome], seconds: float = 4.0, *, control_hz: float =
             w.reset()
 
 
-_POOL: list[World] = []
-
-
-def _worlds(n: int) -> list[World]:
-    """``n`` empty worlds from this process's pool (opening a pybullet client costs about
-    150 ms, so worlds are kept and reset between rollouts; they close at interpreter exit)."""
-    while len(_POOL) < n:
-        _POOL.append(World())
-    return _POOL[:n]
-
-
-@atexit.register
-def _close_pool() -> None:
-    for w in _POOL:
-        w.close()
-    _POOL.clear()
+#: this process's worlds for :func:`simulate` (default physics)
+_POOL = WorldPool()
+_worlds = _POOL.take
 
 
 def evaluate_json(job: tuple) -> list[dict]:

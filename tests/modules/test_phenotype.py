@@ -6,8 +6,8 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from modules import (CELL, HEAD, JOINT, BrainParams, Genome, Node, World, apply_targets, build,
-                     joint_states, random_genome, read_ranges, remove, snake)
+from modules import (CELL, HEAD, JOINT, BrainParams, Genome, Node, World, WorldPool, apply_targets,
+                     build, joint_states, random_genome, read_ranges, remove, snake)
 
 
 @pytest.fixture
@@ -117,6 +117,17 @@ def test_worlds_close_their_client():
     assert pb.isConnected(physicsClientId=c)
     w.close()
     assert not pb.isConnected(physicsClientId=c)
+
+
+def test_a_world_pool_reuses_its_worlds_sets_their_physics_and_closes_them():
+    pool = WorldPool()
+    two = pool.take(2)
+    assert len(two) == 2 and pool.take(1)[0] is two[0] and list(pool) == two
+    three = pool.take(3, time_step=1 / 120, solver_iterations=20)
+    assert three[:2] == two and all((w.time_step, w.solver_iterations) == (1 / 120, 20) for w in three)
+    clients = [w.client for w in three]
+    pool.close()
+    assert list(pool) == [] and not any(pb.isConnected(physicsClientId=c) for c in clients)
 
 
 def _rss_mb() -> float:

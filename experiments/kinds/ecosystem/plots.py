@@ -206,6 +206,14 @@ def plot(runs, out_dir: Path) -> list[Path]:
             kw = {**kw, "ls": "--"}
             band(ax, run_, key, f"{label}: control" if label else None, c, CONTROL, **kw)
 
+    def finish(fig, ax, ylabel, title, name):
+        """Label a one-panel figure over ticks, add its legend and save it as ``name``."""
+        ax.set_xlabel("tick")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=7)
+        ax.set_title(title)
+        save(fig, name)
+
     multi = len(runs) > 1
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     for i, run_ in enumerate(runs):
@@ -221,17 +229,12 @@ def plot(runs, out_dir: Path) -> list[Path]:
     save(fig, "population.png")
 
     fig, ax = plt.subplots(figsize=(7, 4))
+    counts = (("births", {}), ("deaths", {"ls": "--"}), ("miscarriages", {"ls": ":"}))
     for i, run_ in enumerate(runs):
         pre = f"{run_.label}: " if multi else ""
-        c = [colour(3 * i), colour(3 * i + 1), colour(3 * i + 2)]
-        band(ax, run_, lambda r: r["births"], f"{pre}births", c[0])
-        band(ax, run_, lambda r: r["deaths"], f"{pre}deaths", c[1], ls="--")
-        band(ax, run_, lambda r: r["miscarriages"], f"{pre}miscarriages", c[2], ls=":")
-    ax.set_xlabel("tick")
-    ax.set_ylabel("cumulative count")
-    ax.legend(fontsize=7)
-    ax.set_title("births, deaths and miscarriages")
-    save(fig, "births_deaths.png")
+        for k, (key, kw) in enumerate(counts):
+            band(ax, run_, lambda r, key=key: r[key], f"{pre}{key}", colour(3 * i + k), **kw)
+    finish(fig, ax, "cumulative count", "births, deaths and miscarriages", "births_deaths.png")
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, run_ in enumerate(runs):
@@ -240,20 +243,12 @@ def plot(runs, out_dir: Path) -> list[Path]:
         band(ax, run_, lambda r: r["world_modules"], f"{pre}in robots", colour(2 * i + 1), ls="--")
         band(ax, run_, lambda r: r["bank_modules"] + r["world_modules"], None, "k", ls=":", lw=0.8,
              band=False)
-    ax.set_xlabel("tick")
-    ax.set_ylabel("modules (dotted: total, constant)")
-    ax.legend(fontsize=7)
-    ax.set_title("closed ecosystem: organ-bank stock")
-    save(fig, "bank.png")
+    finish(fig, ax, "modules (dotted: total, constant)", "closed ecosystem: organ-bank stock", "bank.png")
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for i, run_ in enumerate(runs):
         both_arms(ax, run_, lambda r: r["diversity"], run_.label, colour(i))
-    ax.set_xlabel("tick")
-    ax.set_ylabel("morphology diversity")
-    ax.set_title("morphology diversity")
-    ax.legend(fontsize=7)
-    save(fig, "diversity.png")
+    finish(fig, ax, "morphology diversity", "morphology diversity", "diversity.png")
 
     fig = _evolution(plt, runs)
     if fig is not None:
