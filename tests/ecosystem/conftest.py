@@ -18,6 +18,15 @@ def tiny(**over):
     return settings_from_dict(d)
 
 
+def tick_events(eco, ticks: int) -> list[dict]:
+    """Tick ``eco`` ``ticks`` times and return the events it logged, in order."""
+    events = []
+    for _ in range(ticks):
+        eco.tick()
+        events += eco.drain_events()
+    return events
+
+
 @pytest.fixture
 def tiny_settings():
     return tiny

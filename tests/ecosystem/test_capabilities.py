@@ -1,27 +1,12 @@
 """An evolved body's measured gait as a team member's capabilities record (ecosystem.capabilities)."""
 
-from pathlib import Path
-
 import pytest
 
 from ecosystem import walker_capabilities
-from modules import Genome, measure_gait
-
-WALKER = Path(__file__).resolve().parents[2] / "experiments" / "data" / "team_mission_walker.json"
 
 
-@pytest.fixture(scope="module")
-def walker():
-    return Genome.from_json(WALKER.read_text())
-
-
-@pytest.fixture(scope="module")
-def gaits(walker):
-    return (measure_gait(walker, 3.0), measure_gait(walker, 3.0, terrain="rough", rough_seeds=(0, 1, 2)))
-
-
-def test_record_carries_measured_flat_and_rough_figures(walker, gaits):
-    flat, rough = gaits
+def test_record_carries_measured_flat_and_rough_figures(walker, walker_gaits):
+    flat, rough = walker_gaits
     cap = walker_capabilities("w", (1.0, 2.0), walker, {"hash": walker.hash()})
     loc = cap.locomotion
     assert cap.name == "w" and cap.position == (1.0, 2.0)

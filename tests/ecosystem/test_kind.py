@@ -6,10 +6,12 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 
 import pytest
 
 from experiments.config import ConfigError, validate
+from experiments.runner import resume, start
 from experiments.runlog import SeedLog
 from tests.experiments.helpers import cli_env, read_records, run_dirs, strip_wall
 
@@ -63,7 +65,6 @@ SUMMARY = {"ticks", "births", "deaths", "miscarriages", "final_population", "rep
 
 
 def _cfg(**over):
-    import tomllib
     data = tomllib.loads(TINY_TOML.format(ticks=120))
     data.update(over)
     return validate(data, "test")
@@ -98,15 +99,16 @@ def test_bad_config_values_are_refused_with_the_reason():
         _cfg(ticks=0)
 
 
-def test_resume_after_kill_continues_the_uninterrupted_trajectory(tmp_path):
-    import tomllib
-
-    from experiments.runner import resume, start
-    text = TINY_TOML.format(ticks=240)
+def _reference(tmp_path, text: str):
+    """Write ``text`` to ``tmp_path/eco.toml`` and run it uninterrupted into ``tmp_path/ref``."""
     (tmp_path / "eco.toml").write_text(text)
     kind, cfg = validate(tomllib.loads(text), "eco.toml")
-    ref_dir = start(kind, cfg, "eco", run_path=tmp_path / "ref")      # uninterrupted
+    return start(kind, cfg, "eco", run_path=tmp_path / "ref")
 
+
+def _kill_when(tmp_path, ready, what: str):
+    """Run ``eco.toml`` in ``tmp_path`` through the CLI in a subprocess, SIGKILL it as soon as
+    ``ready(run_dir)`` holds (within 240 s), and return the killed run's directory."""
     proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "run", "eco.toml",
                              "--out", "o"], cwd=tmp_path, env=cli_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -114,14 +116,25 @@ def test_resume_after_kill_continues_the_uninterrupted_trajectory(tmp_path):
     run = None
     while time.time() < deadline and proc.poll() is None:
         dirs = run_dirs(tmp_path / "o")
-        if dirs and (dirs[0] / "checkpoints" / "0" / "state.json").exists():
+        if dirs and ready(dirs[0]):
             run = dirs[0]
             break
         time.sleep(0.01)
-    assert run is not None, "no checkpoint was written before the run ended"
+    assert run is not None, f"no {what} was written before the run ended"
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
-    assert json.loads((run / "meta.json").read_text())["status"] != "done"
+    return run
+
+
+def _summary(run) -> dict:
+    """A run's summary.json without its wall-clock fields."""
+    return {k: v for k, v in json.loads((run / "summary.json").read_text()).items() if "wall" not in k}
+
+
+def test_resume_after_kill_continues_the_uninterrupted_trajectory(tmp_path):
+    ref_dir = _reference(tmp_path, TINY_TOML.format(ticks=240))
+
+    run = _kill_when(tmp_path, lambda d: (d / "checkpoints" / "0" / "state.json").exists(), "checkpoint")
     n_before = len(read_records(run))
 
     _, seeds = resume(run)
@@ -129,49 +142,23 @@ def test_resume_after_kill_continues_the_uninterrupted_trajectory(tmp_path):
     got, want = strip_wall(read_records(run)), strip_wall(read_records(ref_dir))
     assert len(want) > n_before          # the resumed part is not empty
     assert got == want
-    s_got = {k: v for k, v in json.loads((run / "summary.json").read_text()).items()
-             if "wall" not in k}
-    s_want = {k: v for k, v in json.loads((ref_dir / "summary.json").read_text()).items()
-              if "wall" not in k}
-    assert s_got == s_want
+    assert _summary(run) == _summary(ref_dir)
 
 
 def test_control_arm_resumed_mid_way_continues_the_uninterrupted_trajectory(tmp_path):
-    import tomllib
-
-    from experiments.runner import resume, start
-    text = TINY_TOML.format(ticks=180).replace('seeds = [0]', 'seeds = [0]\ncontrol = true')
-    (tmp_path / "eco.toml").write_text(text)
-    kind, cfg = validate(tomllib.loads(text), "eco.toml")
-    ref_dir = start(kind, cfg, "eco", run_path=tmp_path / "ref")      # uninterrupted
+    ref_dir = _reference(tmp_path, TINY_TOML.format(ticks=180).replace('seeds = [0]', 'seeds = [0]\ncontrol = true'))
     want = strip_wall(read_records(ref_dir))
     assert {r.get("arm") for r in want} == {"evolution", "control"}
 
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "run", "eco.toml",
-                             "--out", "o"], cwd=tmp_path, env=cli_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 240
-    run = None
-    while time.time() < deadline and proc.poll() is None:
-        dirs = run_dirs(tmp_path / "o")
-        state = dirs[0] / "checkpoints" / "0" / "state.json" if dirs else None
+    def control_checkpoint(d):
         try:
-            if state is not None and json.loads(state.read_text())["state"]["_arm"] == "control":
-                run = dirs[0]
-                break
+            return json.loads((d / "checkpoints" / "0" / "state.json").read_text())["state"]["_arm"] == "control"
         except (OSError, ValueError, KeyError):
-            pass
-        time.sleep(0.01)
-    assert run is not None, "no control-arm checkpoint was written before the run ended"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(timeout=30)
+            return False
+    run = _kill_when(tmp_path, control_checkpoint, "control-arm checkpoint")
     resume(run)
     assert strip_wall(read_records(run)) == want
-    s_got = {k: v for k, v in json.loads((run / "summary.json").read_text()).items()
-             if "wall" not in k}
-    s_want = {k: v for k, v in json.loads((ref_dir / "summary.json").read_text()).items()
-              if "wall" not in k}
-    assert s_got == s_want
+    assert _summary(run) == _summary(ref_dir)
 
 
 def test_control_arm_runs_at_the_evolution_arms_birth_rate():

@@ -8,7 +8,7 @@ import pybullet as pb
 import pytest
 
 from ecosystem import Ecosystem, descriptor, diversity
-from tests.ecosystem.conftest import tiny
+from tests.ecosystem.conftest import tick_events, tiny
 
 
 def _bodies(eco):
@@ -132,10 +132,7 @@ def test_a_birth_needs_the_child_modules_in_the_bank():
              mating={"min_age": 0.0, "min_energy": 1.0, "cooldown": 0.2, "range": 3.0,
                      "choosiness": 0.0})
     with Ecosystem(s, 0) as eco:
-        events = []
-        for _ in range(30):
-            eco.tick()
-            events += eco.drain_events()
+        events = tick_events(eco, 30)
         matings = [e for e in events if e["event"] == "mating"]
         assert matings and all(e["outcome"] == "no_modules" for e in matings)
         assert eco.counts["founders"] == 3 and eco.counts["births"] == 0

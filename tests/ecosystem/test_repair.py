@@ -8,7 +8,7 @@ from ecosystem.control import dof_keys
 from ecosystem.repair import (TRACK_SLACK, Window, assess, obstacle_ahead, repair_figures,
                               touching)
 from modules.phenotype import World, build
-from tests.ecosystem.conftest import tiny
+from tests.ecosystem.conftest import tick_events, tiny
 from modules import validate
 from modules.genome import Genome, Node, layout
 
@@ -57,10 +57,7 @@ def test_faults_are_detected_relearned_and_logged_in_a_running_world():
     s = tiny(faults={"rate": 3.0, "p_lock": 1.0, "window": 0.5, "generations": 1},
              mating={"min_energy": 1000.0}, max_age=100.0)
     with Ecosystem(s, 3) as eco:
-        events = []
-        for _ in range(120):
-            eco.tick()
-            events += eco.drain_events()
+        events = tick_events(eco, 120)
     faults = [e for e in events if e["event"] == "fault"]
     repairs = [e for e in events if e["event"] == "repair" and e["fault"] != "none"]
     assert faults and repairs

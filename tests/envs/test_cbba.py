@@ -61,12 +61,18 @@ def _random_instance(rng, R, M, graph="full"):
                 work_s=rng.uniform(0, 5, (R, M)), can=rng.random((R, M)) < 0.7, adjacency=A)
 
 
+def _instances(seed: int, graph: str, max_robots: int, max_tasks: int, n: int = 30):
+    """``n`` random instances on ``graph`` drawn from ``seed``: (rng, robots R in [2, max_robots),
+    tasks M in [1, max_tasks), the instance); the caller may draw more from rng between them."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        R, M = int(rng.integers(2, max_robots)), int(rng.integers(1, max_tasks))
+        yield rng, R, M, _random_instance(rng, R, M, graph)
+
+
 @pytest.mark.parametrize("graph", ["full", "line"])
 def test_every_doable_task_gets_exactly_one_winner(graph):
-    rng = np.random.default_rng(1)
-    for _ in range(30):
-        R, M = int(rng.integers(2, 6)), int(rng.integers(1, 20))
-        inst = _random_instance(rng, R, M, graph)
+    for rng, R, M, inst in _instances(1, graph, 6, 20):
         res = cbba(**inst, tau_s=float(rng.uniform(5, 60)), lam=0.9)
         claimed = [j for p in res.paths for j in p]
         assert len(claimed) == len(set(claimed))                       # nobody shares a task
@@ -79,10 +85,7 @@ def test_every_doable_task_gets_exactly_one_winner(graph):
 
 @pytest.mark.parametrize("graph", ["full", "line"])
 def test_converges_within_tasks_times_diameter_rounds(graph):
-    rng = np.random.default_rng(2)
-    for _ in range(30):
-        R, M = int(rng.integers(2, 7)), int(rng.integers(1, 25))
-        inst = _random_instance(rng, R, M, graph)
+    for rng, R, M, inst in _instances(2, graph, 7, 25):
         D = graph_diameter(inst["adjacency"])
         assert D == (1 if graph == "full" else R - 1)
         res = cbba(**inst, tau_s=float(rng.uniform(5, 60)), lam=float(rng.choice([0.5, 0.95])),

@@ -12,15 +12,9 @@ from ecosystem import walker_capabilities
 from experiments.cli import main
 from experiments.evolved import evolved_capabilities
 from experiments.kinds.team_mission import DATA
-from modules.genome import Genome
 
 WALKER = DATA / "team_mission_walker.json"
 CONFIG = Path(__file__).resolve().parents[2] / "experiments" / "configs" / "team_mission.toml"
-
-
-@pytest.fixture(scope="module")
-def walker():
-    return Genome.from_json(WALKER.read_text())
 
 
 def test_evolved_record_from_a_genome_file_is_the_walkers_measured_record(walker):

@@ -232,41 +232,36 @@ def test_missing_run_dir_or_individual_gives_clear_errors(tmp_path):
         TeamMissionConfig(**cfg)
 
 
-def test_bad_mission_configs_are_rejected():
-    base = tomllib.loads(CONFIG.read_text())
-    bad = json.loads(json.dumps(base))
-    bad["robots"][0]["skills"] = ["teleport"]
-    with pytest.raises(ValidationError, match="unknown skill 'teleport'"):
-        TeamMissionConfig(**bad)
-    bad = json.loads(json.dumps(base))
-    bad["robots"][1]["skill_figures"] = {"bin_picking": "shiny"}
-    with pytest.raises(ValidationError, match="no measured variant 'shiny'"):
-        TeamMissionConfig(**bad)
-    bad = json.loads(json.dumps(base))
-    bad["jobs"][2]["after"] = ["nowhere"]
-    with pytest.raises(ValidationError, match="unknown job"):
-        TeamMissionConfig(**bad)
-    bad = json.loads(json.dumps(base))
-    bad["robots"][3]["speed"] = 1.0
-    with pytest.raises(ValidationError, match="measured, not given"):
-        TeamMissionConfig(**bad)
-    bad = json.loads(json.dumps(base))
-    bad = json.loads(json.dumps(base))
-    bad["jobs"][1]["terrain"] = "flat"
-    with pytest.raises(ValidationError, match="lies on 'rough' ground"):
-        TeamMissionConfig(**bad)
-    bad = json.loads(json.dumps(base))
-    bad["jobs"][0]["at"] = [30.0, 8.0]
-    with pytest.raises(ValidationError, match="outside the 24 x 16 m world"):
-        TeamMissionConfig(**bad)
-    bad = json.loads(json.dumps(base))
-    bad["robots"][0]["rough_speed"] = 0.2
-    with pytest.raises(ValidationError, match="does not include 'rough'"):
-        TeamMissionConfig(**bad)
-    bad = json.loads(json.dumps(base))
-    bad["phases"] = [["carry_B", "survey_A"], [j["name"] for j in base["jobs"] if j["name"] not in
-                                               ("carry_B", "survey_A")]]
-    with pytest.raises(ValidationError, match="earlier phase"):
+def _set(*path_and_value):
+    """A change to a config dict: set the item at ``path`` (keys and indices) to ``value``."""
+    *path, value = path_and_value
+
+    def change(d):
+        for k in path[:-1]:
+            d = d[k]
+        d[path[-1]] = value
+    return change
+
+
+def _two_phases(d):
+    d["phases"] = [["carry_B", "survey_A"], [j["name"] for j in d["jobs"] if j["name"] not in
+                                             ("carry_B", "survey_A")]]
+
+
+@pytest.mark.parametrize("change, match", [
+    (_set("robots", 0, "skills", ["teleport"]), "unknown skill 'teleport'"),
+    (_set("robots", 1, "skill_figures", {"bin_picking": "shiny"}), "no measured variant 'shiny'"),
+    (_set("jobs", 2, "after", ["nowhere"]), "unknown job"),
+    (_set("robots", 3, "speed", 1.0), "measured, not given"),
+    (_set("jobs", 1, "terrain", "flat"), "lies on 'rough' ground"),
+    (_set("jobs", 0, "at", [30.0, 8.0]), "outside the 24 x 16 m world"),
+    (_set("robots", 0, "rough_speed", 0.2), "does not include 'rough'"),
+    (_two_phases, "earlier phase"),
+], ids=["skill", "figure", "after", "measured", "terrain", "outside", "rough_speed", "phases"])
+def test_bad_mission_configs_are_rejected(change, match):
+    bad = tomllib.loads(CONFIG.read_text())
+    change(bad)
+    with pytest.raises(ValidationError, match=match):
         TeamMissionConfig(**bad)
 
 

@@ -11,6 +11,7 @@ from agents.utility import PartStats, evaluate_part
 from evolution import EAConfig
 from negotiation import (AreaTask, CommRangeTask, ForagingTask, PerimeterTask, TargetPointsTask,
                          Task, centralized_plan, negotiate, plan_ratios)
+from tests.negotiation.helpers import ScriptedAgent
 
 RECT = [[0, 0], [60, 0], [60, 40], [0, 40]]
 # the seed-literal path (no horizon: claims shrink by delta from the ideal dim, deadlines bind)
@@ -182,26 +183,17 @@ def test_history_read_after_the_run_equals_the_records_of_each_round():
     assert later == later and later.history is later.history
 
 
-class _ReusedBuffer:
+class _ReusedBuffer(ScriptedAgent):
     """A test agent that writes every offer into the same array (conceding 1 % a round)."""
 
     def __init__(self, seat):
         self.seat, self.buf, self.k = seat, np.zeros(5), 0
-
-    def join(self):
-        return True
-
-    def observe(self, offer, sender):
-        pass
 
     def propose(self):
         self.k += 1
         mine = max(0.0, 1.0 - 0.01 * self.k)
         self.buf[:] = [0.0, mine, 1.0 - mine, 0.0, 1.0] if self.seat == 0 else [0.0, 1.0 - mine, mine, 0.0, 1.0]
         return self.buf
-
-    def respond(self, offer, sender):
-        return False
 
 
 def test_history_keeps_each_rounds_offer_when_an_agent_reuses_its_array():
@@ -251,17 +243,11 @@ class _Good1D(Task):
         return {"share": float(x[0]) if i == 0 else 1.0 - float(x[0])}
 
 
-class _Recorder:
+class _Recorder(ScriptedAgent):
     """Concedes 3 % of the good a round from demanding it all; never accepts; keeps its offers."""
 
     def __init__(self, seat, offers):
         self.seat, self.offers, self.k = seat, offers, 0
-
-    def join(self):
-        return True
-
-    def observe(self, offer, sender):
-        pass
 
     def propose(self):
         self.k += 1
@@ -269,9 +255,6 @@ class _Recorder:
         x = np.array([mine if self.seat == 0 else 1.0 - mine])
         self.offers.append(x.copy())
         return x
-
-    def respond(self, offer, sender):
-        return False
 
 
 def _direct_history(task, robots, offers):

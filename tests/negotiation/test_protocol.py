@@ -7,6 +7,7 @@ from agents import Negotiator, NegotiatorConfig, Robot
 from evolution import EAConfig
 from negotiation import (STATION, AreaTask, Message, MsgType, ProtocolError, Session,
                          TargetPointsTask, negotiate)
+from tests.negotiation.helpers import ScriptedAgent
 
 RECT = [[0, 0], [40, 0], [40, 20], [0, 20]]
 FAST = NegotiatorConfig(ea=EAConfig(pop_size=10, generations=4))
@@ -129,14 +130,11 @@ def test_session_rejects_bad_setup():
         Session(AreaTask(RECT), ["a", STATION])
 
 
-class BadAgent:
+class BadAgent(ScriptedAgent):
     """Proposes a fixed malformed offer, then behaves."""
 
     def __init__(self, bad, then):
         self.bad, self.then, self.calls = bad, then, 0
-
-    def join(self):
-        return True
 
     def observe(self, offer, sender):
         self.then.observe(offer, sender)

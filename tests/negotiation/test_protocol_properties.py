@@ -17,6 +17,7 @@ from hypothesis.extra import numpy as hnp
 from agents import Robot
 from negotiation import STATION, Message, MsgType, ProtocolError, Session, make_task, negotiate
 from negotiation.task import OfferError
+from tests.negotiation.helpers import ScriptedAgent
 from tests.property_settings import property_settings
 
 PROPS = property_settings()
@@ -122,23 +123,14 @@ def test_a_session_fed_random_messages_never_raises(task_type, R, data):
         task.validate(s.agreement, R)  # what was agreed is a valid offer
 
 
-class _Vandal:
+class _Vandal(ScriptedAgent):
     """An agent that joins, then proposes whatever hypothesis gives it and accepts nothing."""
 
     def __init__(self, offers):
         self.offers = iter(offers)
 
-    def join(self):
-        return True
-
     def propose(self):
         return next(self.offers, [0.0])
-
-    def respond(self, offer, sender):
-        return False
-
-    def observe(self, offer, sender):
-        pass
 
 
 @PROPS
