@@ -165,6 +165,14 @@ def run_ours(model_p, model_n, scenes, step):
     return train, out
 
 
+def method_row(name: str, train: float, res: list, errs: list[float], diameter: float) -> dict:
+    """One method's figures on one target's scenes: times, errors (mm), recalled (< 0.1 d)."""
+    return {"train_s": train, "match_s": [t for _, t in res],
+            **({"match_cpu_s": run_ours.cpu_s} if name == "robosphere" else {}),
+            "error_mm": [e * 1000 if np.isfinite(e) else None for e in errs],
+            "recalled": [bool(e < 0.1 * diameter) for e in errs]}
+
+
 def dense_row(n_scenes: int, step: float, have_cv: bool) -> dict:
     """Dense scenes with the floor kept (see the module docstring)."""
     rng = np.random.default_rng(2025)
@@ -194,14 +202,10 @@ def dense_row(n_scenes: int, step: float, have_cv: bool) -> dict:
             train, res = fn()
             errs = [add_error(T, g, mp) if T is not None and np.all(np.isfinite(T))
                     else float("inf") for (T, _), (_, g, _) in zip(res, items)]
-            ok = [e < 0.1 * diam for e in errs]
-            row[name] = {"train_s": train, "match_s": [t for _, t in res],
-                         **({"match_cpu_s": run_ours.cpu_s} if name == "robosphere" else {}),
-                         "error_mm": [e * 1000 if np.isfinite(e) else None for e in errs],
-                         "recalled": ok}
+            row[name] = method_row(name, train, res, errs, diam)
             print(f"dense {tgt:6s} {name:10s} train {train:7.2f} s  match "
-                  f"{[round(t, 2) for _, t in res]} s  recall {np.mean(ok):.2f}  points "
-                  f"{row['points']}", flush=True)
+                  f"{[round(t, 2) for _, t in res]} s  recall {np.mean(row[name]['recalled']):.2f}"
+                  f"  points {row['points']}", flush=True)
         rows[tgt] = row
     summary = {}
     for name in ["robosphere"] + (["opencv"] if have_cv else []):
@@ -268,14 +272,11 @@ def main(argv=None) -> dict:
         for name, fn in methods:
             train, res = fn()
             errs = [error(shape, T, g, mp) for (T, _), g in zip(res, gts)]
-            ok = [e < 0.1 * mesh.diameter for e in errs]
-            row[name] = {"train_s": train, "match_s": [t for _, t in res],
-                         **({"match_cpu_s": run_ours.cpu_s} if name == "robosphere" else {}),
-                         "error_mm": [e * 1000 if np.isfinite(e) else None for e in errs],
-                         "recalled": ok}
+            row[name] = method_row(name, train, res, errs, mesh.diameter)
             print(f"{shape:10s} {name:10s} train {train:7.2f} s  match "
-                  f"{np.mean([t for _, t in res]):6.2f} s/scene  recall {np.mean(ok):.2f}  "
-                  f"visibility {np.round(vis, 2).tolist()}", flush=True)
+                  f"{np.mean([t for _, t in res]):6.2f} s/scene  recall "
+                  f"{np.mean(row[name]['recalled']):.2f}  visibility "
+                  f"{np.round(vis, 2).tolist()}", flush=True)
         rows[shape] = row
 
     def agg(name, sel=lambda r, k: True):
