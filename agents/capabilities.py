@@ -42,6 +42,7 @@ from typing import Any, Mapping
 
 from agents.robot import Robot
 from agents.skill_registry import SKILLS, SkillFigure, resolve_figure, skill_spec
+from common.checks import point2, positive
 
 __all__ = ["Locomotion", "Sensing", "Capabilities", "capabilities_from_config", "TERRAINS", "terrain_skill"]
 
@@ -54,16 +55,6 @@ def terrain_skill(kind: str) -> str:
     if kind not in TERRAINS:
         raise ValueError(f"unknown terrain {kind!r}; allowed: {', '.join(TERRAINS)}")
     return f"terrain:{kind}"
-
-
-def _num(what: str, v: Any, *, zero: bool = False, inf: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise TypeError(f"{what} must be a number, got {v!r}")
-    f = float(v)
-    if math.isnan(f) or f < 0 or (f == 0 and not zero) or (math.isinf(f) and not inf):
-        allowed = ("a non-negative" if zero else "a positive") + (" number (or inf)" if inf else " finite number")
-        raise ValueError(f"{what} must be {allowed}, got {v!r}")
-    return f
 
 
 @dataclass(frozen=True)
@@ -84,8 +75,8 @@ class Locomotion:
     rough_energy_per_m: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "speed", _num("locomotion speed", self.speed))
-        object.__setattr__(self, "energy_per_m", _num("locomotion energy_per_m", self.energy_per_m))
+        object.__setattr__(self, "speed", positive("locomotion speed", self.speed))
+        object.__setattr__(self, "energy_per_m", positive("locomotion energy_per_m", self.energy_per_m))
         if isinstance(self.terrain, str):
             raise TypeError(f"terrain must be a list of kinds, got {self.terrain!r}")
         t = frozenset(self.terrain)
@@ -101,7 +92,7 @@ class Locomotion:
             if "rough" not in t:
                 raise ValueError(f"locomotion {f} = {v!r} given for a robot that cannot cross rough terrain "
                                  f"(terrain {sorted(t)}); add 'rough' to its terrain or drop {f}")
-            object.__setattr__(self, f, _num(f"locomotion {f}", v))
+            object.__setattr__(self, f, positive(f"locomotion {f}", v))
 
     @property
     def can_cross_rough(self) -> bool:
@@ -139,8 +130,8 @@ class Sensing:
     footprint_m: float = 1.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "range_m", _num("sensing range_m", self.range_m))
-        object.__setattr__(self, "footprint_m", _num("sensing footprint_m", self.footprint_m, zero=True))
+        object.__setattr__(self, "range_m", positive("sensing range_m", self.range_m))
+        object.__setattr__(self, "footprint_m", positive("sensing footprint_m", self.footprint_m, zero=True))
 
 
 @dataclass(frozen=True)
@@ -166,10 +157,10 @@ class Capabilities:
             raise ValueError(f"robot name must be a non-empty string, got {self.name!r}")
         if not isinstance(self.locomotion, Locomotion) or not isinstance(self.sensing, Sensing):
             raise TypeError(f"robot {self.name!r}: locomotion/sensing must be Locomotion/Sensing values")
-        object.__setattr__(self, "payload_kg", _num(f"robot {self.name!r} payload_kg", self.payload_kg,
-                                                    zero=True, inf=True))
-        object.__setattr__(self, "battery_j", _num(f"robot {self.name!r} battery_j", self.battery_j, inf=True))
-        object.__setattr__(self, "cost_per_s", _num(f"robot {self.name!r} cost_per_s", self.cost_per_s))
+        object.__setattr__(self, "payload_kg", positive(f"robot {self.name!r} payload_kg", self.payload_kg,
+                                                        zero=True, inf=True))
+        object.__setattr__(self, "battery_j", positive(f"robot {self.name!r} battery_j", self.battery_j, inf=True))
+        object.__setattr__(self, "cost_per_s", positive(f"robot {self.name!r} cost_per_s", self.cost_per_s))
         sk = tuple(self.skills)
         if not all(isinstance(s, SkillFigure) for s in sk):
             raise TypeError(f"robot {self.name!r}: skills must be SkillFigure values (use capabilities_from_config)")
@@ -179,7 +170,7 @@ class Capabilities:
         if len(set(names)) != len(names):
             raise ValueError(f"robot {self.name!r}: a skill is listed twice in {names}")
         object.__setattr__(self, "skills", sk)
-        object.__setattr__(self, "position", tuple(float(c) for c in self.position))
+        object.__setattr__(self, "position", point2(f"robot {self.name!r} position", self.position))
         if isinstance(self.origin, Mapping):
             object.__setattr__(self, "origin", tuple((str(k), str(v)) for k, v in self.origin.items()))
 

@@ -39,19 +39,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.skill_registry import SkillFigure
+from common.checks import number, point2, positive
 
 __all__ = ["Robot"]
-
-
-def _positive(name: str, v: float, *, allow_inf: bool = False) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise TypeError(f"robot {name} must be a number, got {v!r}") from None
-    if math.isnan(f) or f <= 0 or (math.isinf(f) and not allow_inf):
-        allowed = "a positive number (or inf)" if allow_inf else "a finite positive number"
-        raise ValueError(f"robot {name} must be {allowed}, got {v!r}")
-    return f
 
 
 @dataclass(frozen=True)
@@ -88,22 +78,12 @@ class Robot:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"robot name must be a non-empty string, got {self.name!r}")
-        p = np.asarray(self.position, dtype=float)
-        if p.shape != (2,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"robot {self.name!r}: position must be [x, y] finite metres, got {self.position!r}")
-        object.__setattr__(self, "position", (float(p[0]), float(p[1])))
-        object.__setattr__(self, "speed", _positive(f"{self.name!r} speed", self.speed))
-        object.__setattr__(self, "sensor_width", _positive(f"{self.name!r} sensor_width", self.sensor_width))
-        object.__setattr__(self, "battery", _positive(f"{self.name!r} battery", self.battery, allow_inf=True))
-        object.__setattr__(self, "power", _positive(f"{self.name!r} power", self.power))
-        object.__setattr__(self, "payload", _positive(f"{self.name!r} payload", self.payload, allow_inf=True))
-        try:
-            cps = float(self.cost_per_s)
-        except (TypeError, ValueError):
-            raise TypeError(f"robot {self.name!r} cost_per_s must be a number, got {self.cost_per_s!r}") from None
-        if not (math.isfinite(cps) and cps >= 0):
-            raise ValueError(f"robot {self.name!r} cost_per_s must be a finite number >= 0, got {self.cost_per_s!r}")
-        object.__setattr__(self, "cost_per_s", cps)
+        who = f"robot {self.name!r}"
+        object.__setattr__(self, "position", point2(f"{who} position", self.position))
+        for f, inf in (("speed", False), ("sensor_width", False), ("battery", True), ("power", False),
+                       ("payload", True)):
+            object.__setattr__(self, f, positive(f"{who} {f}", getattr(self, f), inf=inf))
+        object.__setattr__(self, "cost_per_s", positive(f"{who} cost_per_s", self.cost_per_s, zero=True))
         skills = self.skills
         if isinstance(skills, str) or not all(isinstance(s, str) for s in skills):
             raise TypeError(f"robot {self.name!r}: skills must be a list of names, got {skills!r}")
@@ -118,18 +98,15 @@ class Robot:
         if not isinstance(self.has_footprint, (bool, np.bool_)):
             raise TypeError(f"robot {self.name!r}: has_footprint must be true or false, got {self.has_footprint!r}")
         object.__setattr__(self, "has_footprint", bool(self.has_footprint))
-        object.__setattr__(self, "turn_rate", _positive(f"{self.name!r} turn_rate (rad/s)", self.turn_rate,
-                                                        allow_inf=True))
-        try:
-            ov = float(self.lane_overlap)
-        except (TypeError, ValueError):
-            raise TypeError(f"robot {self.name!r} lane_overlap must be a number, got {self.lane_overlap!r}") from None
+        object.__setattr__(self, "turn_rate", positive(f"{who} turn_rate", self.turn_rate, inf=True,
+                                                       unit="rad/s"))
+        ov = number(f"{who} lane_overlap", self.lane_overlap)
         if not (0.0 < ov <= 1.0):      # also rejects nan
             raise ValueError(f"robot {self.name!r} lane_overlap must be a fraction of the swath in (0, 1], "
                              f"got {self.lane_overlap!r}")
         object.__setattr__(self, "lane_overlap", ov)
         if self.rough_speed is not None:
-            object.__setattr__(self, "rough_speed", _positive(f"{self.name!r} rough_speed", self.rough_speed))
+            object.__setattr__(self, "rough_speed", positive(f"{who} rough_speed", self.rough_speed))
 
     @property
     def speed_rough(self) -> float:

@@ -19,11 +19,11 @@ school budgets and faster physics.
 from __future__ import annotations
 
 import math
-import types
-import typing
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+
+from common.checks import bool_for_number
 
 __all__ = ["ArenaSettings", "SourceSettings", "EnergySettings", "MatingSettings",
            "ViabilitySettings", "SchoolSettings", "FaultSettings", "PhysicsSettings",
@@ -33,15 +33,6 @@ __all__ = ["ArenaSettings", "SourceSettings", "EnergySettings", "MatingSettings"
 INHERITANCE = ("lamarckian", "darwinian")
 STAGES = ("move", "source", "mate")
 SELECTION = ("natural", "random")
-
-
-def _wants_number(annotation: Any) -> bool:
-    if annotation in (int, float):
-        return True
-    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        args = typing.get_args(annotation)
-        return bool not in args and any(a in (int, float) for a in args)
-    return False
 
 
 class _Table(BaseModel):
@@ -54,7 +45,7 @@ class _Table(BaseModel):
     @classmethod
     def _no_bool_numbers(cls, v: Any, info: ValidationInfo) -> Any:
         field = cls.model_fields.get(info.field_name or "")
-        if field is not None and isinstance(v, bool) and _wants_number(field.annotation):
+        if field is not None and bool_for_number(field.annotation, v):
             raise ValueError("a number is required here, not a boolean (true/false)")
         return v
 

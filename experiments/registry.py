@@ -18,14 +18,14 @@ import os
 import pkgutil
 import sys
 import tempfile
-import types
-import typing
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+
+from common.checks import bool_for_number
 
 if TYPE_CHECKING:  # pragma: no cover
     from experiments.runlog import RunData, SeedLog
@@ -35,35 +35,6 @@ if TYPE_CHECKING:  # pragma: no cover
 #: random-number library robosphere uses accepts)
 MAX_SEEDS = 100_000
 MAX_SEED = 2**32 - 1
-
-
-def _bool_for_number(annotation: Any, value: Any) -> bool:
-    """True when ``value`` holds a TOML boolean where ``annotation`` wants a number.
-
-    pydantic's lax mode reads ``true`` as 1 for ``int`` and ``float`` fields; a config that
-    says ``steps = true`` is a wrong type, not one step. Looks into lists, tuples, dicts and
-    optionals; a field whose annotation allows ``bool`` itself is left alone.
-    """
-    if annotation in (int, float):
-        return isinstance(value, bool)
-    origin = typing.get_origin(annotation)
-    args = typing.get_args(annotation)
-    if origin is typing.Annotated:
-        return _bool_for_number(args[0], value)
-    if origin in (typing.Union, types.UnionType):
-        if isinstance(value, bool):
-            return bool not in args and any(a in (int, float) for a in args)
-        return any(_bool_for_number(a, value) for a in args
-                   if typing.get_origin(a) in (list, tuple, set, frozenset, dict))
-    if origin in (list, set, frozenset) and isinstance(value, (list, tuple)) and args:
-        return any(_bool_for_number(args[0], v) for v in value)
-    if origin is tuple and isinstance(value, (list, tuple)) and args:
-        if len(args) == 2 and args[1] is Ellipsis:
-            return any(_bool_for_number(args[0], v) for v in value)
-        return any(_bool_for_number(a, v) for a, v in zip(args, value))
-    if origin is dict and isinstance(value, dict) and len(args) == 2:
-        return any(_bool_for_number(args[1], v) for v in value.values())
-    return False
 
 
 class _ConfigModel(BaseModel):
@@ -76,7 +47,7 @@ class _ConfigModel(BaseModel):
     @classmethod
     def _no_bool_numbers(cls, v: Any, info: ValidationInfo) -> Any:
         field = cls.model_fields.get(info.field_name or "")
-        if field is not None and _bool_for_number(field.annotation, v):
+        if field is not None and bool_for_number(field.annotation, v):
             raise ValueError("a number is required here, not a boolean (true/false)")
         return v
 

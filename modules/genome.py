@@ -35,6 +35,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from common.checks import NotANumber, number
 from modules.parts import (ATTACH_FACE, FACE_DIRS, FACES, MODULE_TYPES, face_rotation,
                            module_type)
 
@@ -250,9 +251,10 @@ def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict:
 
 
 def _num(v: Any, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InvalidGenome(f"{what} must be a number, got {v!r}")
-    return float(v)
+    try:
+        return number(what, v)
+    except NotANumber as e:
+        raise InvalidGenome(str(e)) from None
 
 
 def _int(v: Any, what: str) -> int:

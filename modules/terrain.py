@@ -30,22 +30,13 @@ The ground (choices; the seeds are silent on terrain):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from common.checks import point2, positive
+
 __all__ = ["RoughTerrain", "terrain_heights", "add_heightfield", "height_at"]
-
-
-def _positive(what: str, v: float, *, zero: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise TypeError(f"rough terrain {what} must be a number, got {v!r}")
-    f = float(v)
-    if not math.isfinite(f) or f < 0 or (f == 0 and not zero):
-        raise ValueError(f"rough terrain {what} must be a {'non-negative' if zero else 'positive'} finite "
-                         f"number (m), got {v!r}")
-    return f
 
 
 @dataclass(frozen=True)
@@ -68,11 +59,9 @@ class RoughTerrain:
     center: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "size_m", _positive("size_m", self.size_m))
-        object.__setattr__(self, "cell_m", _positive("cell_m", self.cell_m))
-        object.__setattr__(self, "rms_m", _positive("rms_m", self.rms_m, zero=True))
-        object.__setattr__(self, "correlation_m", _positive("correlation_m", self.correlation_m))
-        object.__setattr__(self, "pad_radius_m", _positive("pad_radius_m", self.pad_radius_m, zero=True))
+        for what in ("size_m", "cell_m", "rms_m", "correlation_m", "pad_radius_m"):
+            object.__setattr__(self, what, positive(f"rough terrain {what}", getattr(self, what),
+                                                    zero=what in ("rms_m", "pad_radius_m"), unit="m"))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"rough terrain seed must be an integer >= 0, got {self.seed!r}")
         if self.size_m < 2 * self.cell_m:
@@ -82,10 +71,7 @@ class RoughTerrain:
             raise ValueError(f"rough terrain of {self.n} x {self.n} samples is too fine "
                              f"(size_m / cell_m + 1 must be <= 2049)")
         for what in ("pad_center", "center"):
-            v = tuple(float(c) for c in getattr(self, what))
-            if len(v) != 2 or not all(math.isfinite(c) for c in v):
-                raise ValueError(f"rough terrain {what} must be finite [x, y] in m, got {getattr(self, what)!r}")
-            object.__setattr__(self, what, v)
+            object.__setattr__(self, what, point2(f"rough terrain {what}", getattr(self, what)))
 
     @property
     def n(self) -> int:

@@ -15,6 +15,7 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 
 from agents.utility import PartStats
+from common.checks import finite_rows
 from negotiation.task import DiscreteTask, _check_parties
 
 __all__ = ["CommRangeTask"]
@@ -29,12 +30,7 @@ class CommRangeTask(DiscreteTask):
     def __init__(self, relays, *, value_per_relay: float = 10.0, deadline_s: float | None = None,
                  horizon_s: float | None = None) -> None:
         super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
-        try:
-            a = np.asarray(relays, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError("relays must be rows [x, y, z, r] of numbers") from None
-        if a.ndim != 2 or a.shape[1] != 4 or len(a) < 1 or not np.all(np.isfinite(a)):
-            raise ValueError(f"relays must be >= 1 finite rows [x, y, z, r], got shape {a.shape}")
+        a = finite_rows("relays", relays, "[x, y, z, r]", width=4)
         if np.any(a[:, 2] < 0) or np.any(a[:, 3] <= 0):
             raise ValueError("relays need z >= 0 and range r > 0")
         d = np.linalg.norm(a[:, None, :3] - a[None, :, :3], axis=2)

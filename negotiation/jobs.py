@@ -33,12 +33,13 @@ executor's business (waiting), which the price cannot know without the others' p
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
 from agents.skill_registry import skill_spec
 from agents.utility import PartStats
+from common.checks import point2
 from negotiation.task import DiscreteTask
 
 __all__ = ["JobsTask", "JOB_KINDS"]
@@ -47,16 +48,6 @@ __all__ = ["JobsTask", "JOB_KINDS"]
 JOB_KINDS: dict[str, str | None] = {"survey": None, "inspect": "pose_estimation", "pick": "bin_picking",
                                     "carry": None}
 _KEYS = {"kind", "at", "to", "area_m2", "uses", "mass", "terrain", "value", "skill", "name"}
-
-
-def _xy(v: Any, what: str) -> np.ndarray:
-    try:
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be [x, y] in m, got {v!r}") from None
-    if a.shape != (2,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{what} must be finite [x, y] in m, got {v!r}")
-    return a
 
 
 class JobsTask(DiscreteTask):
@@ -89,8 +80,8 @@ class JobsTask(DiscreteTask):
             kind = j.get("kind")
             if kind not in JOB_KINDS:
                 raise ValueError(f"job {m}: unknown kind {kind!r}; allowed: {', '.join(JOB_KINDS)}")
-            at = _xy(j.get("at"), f"job {m} 'at'")
-            to = _xy(j["to"], f"job {m} 'to'") if kind == "carry" else at
+            at = np.asarray(point2(f"job {m} 'at'", j.get("at")))
+            to = np.asarray(point2(f"job {m} 'to'", j["to"])) if kind == "carry" else at
             if kind == "carry" and "to" not in j:
                 raise ValueError(f"job {m}: a carry needs 'to'")
             uses = j.get("uses", 1)

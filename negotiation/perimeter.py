@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.utility import PartStats
+from common.checks import finite_rows
 from negotiation.sweep import SweepTask
 
 __all__ = ["PerimeterTask"]
@@ -30,12 +31,7 @@ class PerimeterTask(SweepTask):
                  horizon_s: float | None = None,
                  n_samples: int = 720) -> None:
         super().__init__(deadline_s=deadline_s, horizon_s=horizon_s)
-        try:
-            v = np.asarray(curve, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError("perimeter curve must be a list of [x, y] pairs of numbers") from None
-        if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
-            raise ValueError(f"perimeter curve must be >= 3 finite [x, y] vertices, got shape {v.shape}")
+        v = finite_rows("perimeter curve", curve, "[x, y] (vertices)", width=2, min_rows=3)
         seg = np.roll(v, -1, axis=0) - v
         lens = np.hypot(seg[:, 0], seg[:, 1])
         if np.any(lens <= 0):

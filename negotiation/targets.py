@@ -19,6 +19,7 @@ import numpy as np
 
 from agents.skill_registry import skill_spec
 from agents.utility import PartStats
+from common.checks import finite_rows
 from negotiation.task import DiscreteTask
 
 __all__ = ["TargetPointsTask", "nearest_neighbour_tour"]
@@ -60,12 +61,7 @@ class TargetPointsTask(DiscreteTask):
         if isinstance(uses_per_point, bool) or not isinstance(uses_per_point, (int, np.integer)) or uses_per_point < 1:
             raise ValueError(f"uses_per_point must be an integer >= 1, got {uses_per_point!r}")
         self.uses_per_point = int(uses_per_point)
-        try:
-            p = np.asarray(points, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError("target points must be [x, y] pairs of numbers") from None
-        if p.ndim != 2 or p.shape[1] != 2 or len(p) < 1 or not np.all(np.isfinite(p)):
-            raise ValueError(f"target points must be >= 1 finite [x, y] pairs, got shape {p.shape}")
+        p = finite_rows("target points", points, "[x, y]", width=2)
         if not (np.isfinite(value_per_point) and value_per_point > 0):
             raise ValueError(f"value_per_point must be finite and > 0, got {value_per_point}")
         self.points = p

@@ -1,5 +1,6 @@
 """Imports flow one way: experiments -> envs -> {ecosystem, negotiation} -> {agents, modules}
--> evolution (DESIGN.md). A package may import only itself and the packages below it."""
+-> evolution -> common (docs/ARCHITECTURE.md). A package may import only itself and the
+packages below it; ``common`` (plain value checks) imports no robosphere package."""
 
 import ast
 from pathlib import Path
@@ -8,12 +9,13 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ALLOWED = {
-    "evolution": {"evolution"},
-    "agents": {"agents", "evolution"},
-    "modules": {"modules", "evolution"},
-    "negotiation": {"negotiation", "agents", "evolution"},
-    "ecosystem": {"ecosystem", "agents", "modules", "evolution"},
-    "envs": {"envs", "ecosystem", "negotiation", "agents", "modules", "evolution"},
+    "common": {"common"},
+    "evolution": {"evolution", "common"},
+    "agents": {"agents", "evolution", "common"},
+    "modules": {"modules", "evolution", "common"},
+    "negotiation": {"negotiation", "agents", "evolution", "common"},
+    "ecosystem": {"ecosystem", "agents", "modules", "evolution", "common"},
+    "envs": {"envs", "ecosystem", "negotiation", "agents", "modules", "evolution", "common"},
 }
 PACKAGES = set(ALLOWED) | {"experiments"}
 

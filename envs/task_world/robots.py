@@ -20,24 +20,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from common.checks import point2, positive
+
 __all__ = ["RobotSpec", "ROBOT_TYPES", "make_robot", "G", "CRR", "ROUGH_FACTOR"]
 
 G = 9.81
 CRR = 0.05
 #: a wheeled robot's speed on rough terrain, as a fraction of its top speed (when not given)
 ROUGH_FACTOR = 0.3
-
-
-def _pos(name: str, v, *, allow_zero: bool = False, allow_inf: bool = False) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise TypeError(f"robot {name} must be a number, got {v!r}") from None
-    bad = math.isnan(f) or f < 0 or (f == 0 and not allow_zero) or (math.isinf(f) and not allow_inf)
-    if bad:
-        raise ValueError(f"robot {name} must be a {'non-negative' if allow_zero else 'positive'} "
-                         f"{'' if allow_inf else 'finite '}number, got {v!r}")
-    return f
 
 
 @dataclass(frozen=True)
@@ -76,23 +66,17 @@ class RobotSpec:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"robot name must be a non-empty string, got {self.name!r}")
-        try:
-            x, y = (float(c) for c in self.position)
-        except (TypeError, ValueError):
-            raise ValueError(f"robot {self.name!r}: position must be [x, y] in m, got {self.position!r}") from None
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError(f"robot {self.name!r}: position must be finite, got {self.position!r}")
-        object.__setattr__(self, "position", (x, y))
+        who = f"robot {self.name!r}"
+        object.__setattr__(self, "position", point2(f"{who} position", self.position))
         object.__setattr__(self, "heading", float(self.heading))
         for f in ("mass", "radius", "speed", "turn_rate", "sensor_range", "sensor_width", "fov", "comm_range"):
-            object.__setattr__(self, f, _pos(f"{self.name!r} {f}", getattr(self, f)))
-        object.__setattr__(self, "battery", _pos(f"{self.name!r} battery", self.battery, allow_inf=True))
-        object.__setattr__(self, "payload", _pos(f"{self.name!r} payload", self.payload, allow_zero=True, allow_inf=True))
+            object.__setattr__(self, f, positive(f"{who} {f}", getattr(self, f)))
+        object.__setattr__(self, "battery", positive(f"{who} battery", self.battery, inf=True))
+        object.__setattr__(self, "payload", positive(f"{who} payload", self.payload, zero=True, inf=True))
         for f in ("idle_w", "work_w", "turn_w"):
-            object.__setattr__(self, f, _pos(f"{self.name!r} {f}", getattr(self, f), allow_zero=True))
+            object.__setattr__(self, f, positive(f"{who} {f}", getattr(self, f), zero=True))
         if self.rough_speed is not None:
-            object.__setattr__(self, "rough_speed", _pos(f"{self.name!r} rough_speed", self.rough_speed,
-                                                         allow_zero=True))
+            object.__setattr__(self, "rough_speed", positive(f"{who} rough_speed", self.rough_speed, zero=True))
         if not isinstance(self.n_rays, int) or isinstance(self.n_rays, bool) or self.n_rays < 2:
             raise ValueError(f"robot {self.name!r}: n_rays must be an integer >= 2, got {self.n_rays!r}")
         if isinstance(self.skills, str):
