@@ -11,7 +11,11 @@ evolved walkers all reach the negotiation side as such a record; ``agents`` neve
 numbers).
 
 The negotiation layer reads a record through :meth:`Capabilities.to_robot`, the private
-:class:`agents.robot.Robot` of its negotiator:
+:class:`agents.robot.Robot` of its negotiator (the negotiation-side truth: a ``Capabilities``
+record is the richer description a team is configured and reported with, and is never priced
+directly; it is not a subset of ``Robot`` nor ``Robot`` of it — ``range_m``, ``energy_per_m``,
+``rough_energy_per_m`` and ``origin`` live only here, ``turn_rate``, ``lane_overlap`` and free
+skill names only there — so the two stay two records joined by this one conversion):
 
 - ``Robot.speed`` = locomotion speed (m/s); ``Robot.power`` = energy_per_m * speed (W), so
   the energy of a part is energy_per_m * distance while moving (the utility's power * time);

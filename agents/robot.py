@@ -4,6 +4,15 @@ A :class:`Robot` is what one negotiator knows about *itself* and never sends to 
 (slides, "EAs as negotiators": "one agent does not need to know information about the private
 characteristics of the team-mates"). Units: metres, seconds, joules, watts, kilograms.
 
+**The negotiation-side truth.** Of robosphere's robot records, this is the one the negotiation
+reads: :func:`agents.utility.evaluate_part`, :class:`agents.Negotiator`, the planner and every
+allocation method price parts from a ``Robot`` and nothing else. The other records reduce to
+it by one conversion each: :meth:`agents.Capabilities.to_robot` (a team described by measured
+capabilities) and :meth:`envs.task_world.RobotSpec.to_robot` (a simulated body, at its current
+position and battery); the ``negotiate`` kind's ``[[robots]]`` tables build it directly
+(``experiments.kinds.negotiate.schema.RobotSpec.build``). ``modules.Robot`` is a pybullet body,
+not a record of this kind. Arguments are checked with :mod:`common.checks`.
+
 Choices where the seed and issue are silent:
 
 - ``power`` (W) is the robot's mean power draw while working or moving, so the energy of a

@@ -86,6 +86,7 @@ a measured figure costs no time and always succeeds (the behaviour before figure
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -127,28 +128,62 @@ class PartStats:
 def skill_time(robot: Robot, skill_uses: dict[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
     """Expected seconds the skill uses cost ``robot`` (Σ uses * time_per_use / success_rate)
     and whether it can do them at all (has every used skill with success rate > 0); (n,) each."""
+    t, ok, _ = _skill_time(robot, skill_uses, n)
+    return t, ok
+
+
+def _skill_time(robot: Robot, skill_uses: dict[str, np.ndarray], n: int):
+    """:func:`skill_time` plus, per skill the robot cannot use, the candidates that need it."""
     t = np.zeros(n)
     ok = np.ones(n, bool)
+    cant: dict[str, np.ndarray] = {}
     for skill, uses in skill_uses.items():
         u = np.broadcast_to(np.asarray(uses, dtype=float), (n,))
         need = u > 0
         fig = robot.figure(skill)
         if skill.lower() not in robot.skills or (fig is not None and fig.success_rate <= 0):
             ok &= ~need
+            cant[skill] = need
             continue
         if fig is not None:
             t = t + np.where(need, u * fig.time_per_use_s / fig.success_rate, 0.0)
-    return t, ok
+    return t, ok, cant
 
 
 @dataclass
 class Evaluation:
-    """Per-candidate utility (value units), time (s), energy (J), and acceptability."""
+    """Per-candidate utility (value units), time (s), energy (J), and acceptability.
+
+    ``limits`` holds the hard limits in the order :func:`evaluate_part` checks them, each as
+    ``(broken, text)``: a boolean array (the candidates that break it) and a function of the
+    candidate's index giving the reason in words. :attr:`reason` reads them: per candidate the
+    first limit it breaks, or None when it is acceptable. The texts are built only when read,
+    so the negotiation's hot loop pays for the masks alone.
+    """
 
     utility: np.ndarray
     time_s: np.ndarray
     energy_j: np.ndarray
     feasible: np.ndarray
+    limits: list[tuple[np.ndarray, Callable[[int], str]]] = field(default_factory=list, repr=False)
+
+    @property
+    def reason(self) -> list[str | None]:
+        """Why each candidate is unacceptable (its first broken hard limit, in words: "cannot
+        cross rough terrain", "no footprint sensor", "payload 3 kg < 5 kg", "lacks
+        bin_picking", "bin_picking never succeeds", "energy ... > battery ...", "time ... >
+        deadline ...", "breaks a rule of the task"); None where it is acceptable."""
+        out: list[str | None] = []
+        for i, ok in enumerate(np.asarray(self.feasible, dtype=bool)):
+            why = None if ok else next((text(i) for broken, text in self.limits if broken[i]),
+                                       "unacceptable")
+            out.append(why)
+        return out
+
+
+def _kg(v: float) -> str:
+    """A mass for a reason text (6 decimals, so the 1e-9 kg stand-in of a zero payload reads 0)."""
+    return f"{round(float(v), 6):g}"
 
 
 def discount_factor(t_start, t_end, horizon_s: float | None) -> np.ndarray:
@@ -209,25 +244,38 @@ def evaluate_part(robot: Robot, stats: PartStats, deadline_s: float | None = Non
         t = t + np.asarray(stats.rough_path_m, dtype=float) / robot.speed_rough
     if stats.rough_sweep_m2 is not None:
         t = t + sweep_time(robot, rough_sweep, speed=robot.speed_rough)
-    st, can = skill_time(robot, stats.skill_uses, len(dim))
+    st, can, cant = _skill_time(robot, stats.skill_uses, len(dim))
     t = np.where(empty, 0.0, t + st)
     e = robot.power * t
     reward = np.asarray(stats.reward, dtype=float)
     if horizon_s is not None:
         reward = reward * discount_factor(np.minimum(travel_t, t), t, horizon_s)
     u = np.where(empty, 0.0, reward - robot.cost_per_s * t)
-    ok = e <= robot.battery * (1 + 1e-12)
-    if deadline_s is not None:
-        ok &= t <= deadline_s * (1 + 1e-12)
-    if stats.max_mass is not None:
-        ok &= np.asarray(stats.max_mass) <= robot.payload
-    if stats.feasible is not None:
-        ok &= np.asarray(stats.feasible, dtype=bool)
+    # hard limits, in the order a reason names them: (broken mask, reason text of candidate i)
+    limits: list[tuple[np.ndarray, Callable[[int], str]]] = []
     for skill, need in stats.requires.items():
         if skill.lower() not in robot.skills:
-            ok &= ~np.asarray(need, dtype=bool)
-    ok &= can
+            what = (f"cannot cross {skill.split(':', 1)[1]} terrain" if skill.lower().startswith("terrain:")
+                    else f"lacks {skill}")
+            limits.append((np.broadcast_to(np.asarray(need, dtype=bool), (len(dim),)), lambda i, w=what: w))
     if not robot.has_footprint:
-        ok &= ~((np.asarray(stats.sweep_m2, dtype=float) > 0) | (rough_sweep > 0))
+        limits.append(((np.asarray(stats.sweep_m2, dtype=float) > 0) | (rough_sweep > 0),
+                       lambda i: "no footprint sensor"))
+    if stats.max_mass is not None:
+        mass = np.broadcast_to(np.asarray(stats.max_mass, dtype=float), (len(dim),))
+        limits.append((~(mass <= robot.payload),
+                       lambda i: f"payload {_kg(robot.payload)} kg < {_kg(mass[i])} kg"))
+    for skill, broken in cant.items():
+        limits.append((broken, lambda i, s=skill: f"lacks {s}" if s.lower() not in robot.skills
+                       else f"{s} never succeeds"))
+    limits.append((~(e <= robot.battery * (1 + 1e-12)),
+                   lambda i: f"energy {e[i]:.4g} J > battery {robot.battery:.4g} J"))
+    if deadline_s is not None:
+        limits.append((~(t <= deadline_s * (1 + 1e-12)), lambda i: f"time {t[i]:.4g} s > deadline {deadline_s:g} s"))
+    if stats.feasible is not None:
+        limits.append((~np.asarray(stats.feasible, dtype=bool), lambda i: "breaks a rule of the task"))
+    ok = ~empty
+    for broken, _ in limits:
+        ok &= ~broken
     ok |= empty
-    return Evaluation(utility=u, time_s=t, energy_j=e, feasible=ok)
+    return Evaluation(utility=u, time_s=t, energy_j=e, feasible=ok, limits=limits)

@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["NotANumber", "number", "finite", "positive", "point2", "finite_rows", "bool_for_number"]
+__all__ = ["NotANumber", "number", "finite", "positive", "point2", "finite_rows", "bool_for_number",
+           "no_bool_numbers"]
 
 
 class NotANumber(TypeError, ValueError):
@@ -120,6 +121,17 @@ def bool_for_number(annotation: Any, value: Any) -> bool:
     if origin is dict and isinstance(value, dict) and len(args) == 2:
         return any(bool_for_number(args[1], v) for v in value.values())
     return False
+
+
+def no_bool_numbers(cls: Any, v: Any, info: Any) -> Any:
+    """The body of a pydantic ``field_validator("*", mode="before")`` that refuses a boolean
+    where the field's annotation wants a number (:func:`bool_for_number`); the config tables of
+    ``experiments`` and ``ecosystem`` attach it with
+    ``field_validator("*", mode="before")(classmethod(no_bool_numbers))``."""
+    field = cls.model_fields.get(info.field_name or "")
+    if field is not None and bool_for_number(field.annotation, v):
+        raise ValueError("a number is required here, not a boolean (true/false)")
+    return v
 
 
 def _unit(unit: str) -> str:

@@ -21,9 +21,9 @@ from __future__ import annotations
 import math
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from common.checks import bool_for_number
+from common.checks import no_bool_numbers
 
 __all__ = ["ArenaSettings", "SourceSettings", "EnergySettings", "MatingSettings",
            "ViabilitySettings", "SchoolSettings", "FaultSettings", "PhysicsSettings",
@@ -41,13 +41,7 @@ class _Table(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
 
-    @field_validator("*", mode="before")
-    @classmethod
-    def _no_bool_numbers(cls, v: Any, info: ValidationInfo) -> Any:
-        field = cls.model_fields.get(info.field_name or "")
-        if field is not None and bool_for_number(field.annotation, v):
-            raise ValueError("a number is required here, not a boolean (true/false)")
-        return v
+    _no_bool_numbers = field_validator("*", mode="before")(classmethod(no_bool_numbers))
 
 
 class ArenaSettings(_Table):

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from common.checks import bool_for_number
+from common.checks import no_bool_numbers
 
 if TYPE_CHECKING:  # pragma: no cover
     from experiments.runlog import RunData, SeedLog
@@ -43,13 +43,7 @@ class _ConfigModel(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    @field_validator("*", mode="before")
-    @classmethod
-    def _no_bool_numbers(cls, v: Any, info: ValidationInfo) -> Any:
-        field = cls.model_fields.get(info.field_name or "")
-        if field is not None and bool_for_number(field.annotation, v):
-            raise ValueError("a number is required here, not a boolean (true/false)")
-        return v
+    _no_bool_numbers = field_validator("*", mode="before")(classmethod(no_bool_numbers))
 
 
 class ExperimentConfig(_ConfigModel):
@@ -101,6 +95,12 @@ class StrictModel(_ConfigModel):
     """Base for nested config tables: unknown keys are errors, numbers are finite."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def list_field(default: list, description: str, **kw: Any) -> Any:
+    """A list-valued config field whose default is a fresh copy of ``default`` (a
+    ``default_factory``, so no two configs share one list)."""
+    return Field(default_factory=lambda: list(default), description=description, **kw)
 
 
 RunFn = Callable[[Any, int, "SeedLog"], dict]

@@ -42,12 +42,13 @@ from agents.utility import PartStats
 from common.checks import point2
 from negotiation.task import DiscreteTask
 
-__all__ = ["JobsTask", "JOB_KINDS"]
+__all__ = ["JobsTask", "JOB_KINDS", "JOB_KEYS"]
 
 #: job kind -> the skill it uses (None: no skill use)
 JOB_KINDS: dict[str, str | None] = {"survey": None, "inspect": "pose_estimation", "pick": "bin_picking",
                                     "carry": None}
-_KEYS = {"kind", "at", "to", "area_m2", "uses", "mass", "terrain", "value", "skill", "name"}
+#: the keys a job dict may have
+JOB_KEYS = frozenset({"kind", "at", "to", "area_m2", "uses", "mass", "terrain", "value", "skill", "name"})
 
 
 class JobsTask(DiscreteTask):
@@ -74,9 +75,9 @@ class JobsTask(DiscreteTask):
         for m, j in enumerate(jobs):
             if not isinstance(j, Mapping):
                 raise ValueError(f"job {m} must be a table, got {j!r}")
-            unknown = set(j) - _KEYS
+            unknown = set(j) - JOB_KEYS
             if unknown:
-                raise ValueError(f"job {m}: unknown key(s) {sorted(unknown)}; allowed: {sorted(_KEYS)}")
+                raise ValueError(f"job {m}: unknown key(s) {sorted(unknown)}; allowed: {sorted(JOB_KEYS)}")
             kind = j.get("kind")
             if kind not in JOB_KINDS:
                 raise ValueError(f"job {m}: unknown kind {kind!r}; allowed: {', '.join(JOB_KINDS)}")

@@ -64,7 +64,7 @@ from shapely.ops import unary_union
 from agents import Robot
 from agents.utility import PartStats, evaluate_part
 from envs.task_world.cbba import DEFAULT_LAMBDA, DEFAULT_TAU_S, cbba, check_discount
-from envs.task_world.executors import LANE_OVERLAP, GridPlanner
+from envs.task_world.executors import GridPlanner
 from envs.task_world.mission_objects import polygons_of
 from negotiation import AreaTask, ForagingTask, centralized_plan, negotiate
 
@@ -108,13 +108,9 @@ def _holes(geom) -> list:
 
 
 def to_agent_robot(spec, position, battery: float) -> Robot:
-    """The negotiation layer's private record of a simulated robot (power = cruise draw; its
-    top yaw rate and the executor's lane overlap :data:`~envs.task_world.executors.LANE_OVERLAP`,
-    so parts are priced with the lanes the executor drives)."""
-    return Robot(name=spec.name, position=tuple(map(float, position)), speed=spec.speed,
-                 sensor_width=spec.sensor_width, battery=max(float(battery), 1e-9),
-                 power=spec.cruise_power(), payload=spec.payload, skills=spec.skills,
-                 turn_rate=spec.turn_rate, lane_overlap=LANE_OVERLAP)
+    """The negotiation layer's private record of a simulated robot: :meth:`envs.task_world.
+    RobotSpec.to_robot` at ``position`` with ``battery`` J left."""
+    return spec.to_robot(position, battery)
 
 
 class TransportTask(ForagingTask):

@@ -36,7 +36,7 @@ import numpy as np
 from agents.utility import evaluate_part
 from envs.task_world.cbba import cbba
 
-__all__ = ["JOB_METHODS", "allocate_jobs", "refusal", "bundle_times"]
+__all__ = ["JOB_METHODS", "allocate_jobs", "refusal", "bundle_evaluation", "bundle_times"]
 
 JOB_METHODS = ("negotiation", "auction", "cbba", "centralized")
 _EXHAUSTIVE = 4096
@@ -44,28 +44,32 @@ _EXHAUSTIVE = 4096
 
 def refusal(cap, job: dict, *, ignore_skills: bool = False) -> str | None:
     """Why robot ``cap`` (an :class:`agents.capabilities.Capabilities`) cannot do ``job`` (a
-    :class:`negotiation.JobsTask` job), None when it can; skills unchecked when ignored."""
-    if job["terrain"] == "rough" and "rough" not in cap.locomotion.terrain:
-        return "cannot cross rough terrain"
-    if job["kind"] == "survey" and cap.sensing.footprint_m <= 0:
-        return "no footprint sensor"
-    if job["kind"] == "carry" and job["mass"] > cap.payload_kg:
-        return f"payload {cap.payload_kg:g} kg < {job['mass']:g} kg"
-    if job["skill"] and not ignore_skills:
-        f = cap.skill(job["skill"])
-        if f is None:
-            return f"lacks {job['skill']}"
-        if f.success_rate <= 0:
-            return f"{job['skill']} never succeeds"
-    return None
+    :class:`negotiation.JobsTask` job) alone, None when it can; skills unchecked when ignored.
+
+    The reason is the negotiation's own: :attr:`agents.utility.Evaluation.reason` of the job
+    priced for ``cap.to_robot(ignore_skills=...)`` (rough terrain, footprint sensor, payload,
+    skill, then energy), so the allocation and this text cannot disagree."""
+    from negotiation import JobsTask
+    from negotiation.jobs import JOB_KEYS
+
+    task = JobsTask([{k: v for k, v in job.items() if k in JOB_KEYS}])
+    ev = bundle_evaluation(task, cap.to_robot(ignore_skills=ignore_skills), np.ones((1, 1), bool), cap.position)
+    return ev.reason[0]
+
+
+def bundle_evaluation(task, robot, owned: np.ndarray, position):
+    """The :class:`agents.utility.Evaluation` of ``robot`` doing each row of ``owned`` (pop, M)
+    boolean bundles of ``task`` (a :class:`negotiation.JobsTask`) from ``position`` (m)."""
+    owned = np.atleast_2d(np.asarray(owned, bool))
+    X = np.where(owned, 0.5, 1.5)
+    return evaluate_part(robot, task.part_stats(X, 2, 0, tuple(position)), None)
 
 
 def bundle_times(task, robot, owned: np.ndarray, position) -> tuple[np.ndarray, np.ndarray]:
     """Expected time (s) and acceptability of ``robot`` doing each row of ``owned`` (pop, M)
     boolean bundles of ``task`` (a :class:`negotiation.JobsTask`) from ``position`` (m)."""
     owned = np.atleast_2d(np.asarray(owned, bool))
-    X = np.where(owned, 0.5, 1.5)
-    ev = evaluate_part(robot, task.part_stats(X, 2, 0, tuple(position)), None)
+    ev = bundle_evaluation(task, robot, owned, position)
     return np.where(owned.any(axis=1), ev.time_s, 0.0), ev.feasible
 
 

@@ -4,6 +4,14 @@ A :class:`RobotSpec` is the physical robot the 2-D world simulates (mass, radius
 turn rate, sensors, battery, payload). ``ROBOT_TYPES`` gives defaults per type; a config names
 a ``type`` and may override any field.
 
+Which record is which: a ``RobotSpec`` is the *body* (what the world simulates). The
+negotiation side never reads it: it reads :class:`agents.Robot`, the negotiation-side truth of a
+robot's capabilities, made from a body by :meth:`RobotSpec.to_robot` (the robot's current
+position and battery at each allocation). A team described by measured capabilities
+(:class:`agents.Capabilities`, the ``team_mission`` kind) goes the other way: its body comes
+from ``envs.task_world.job_mission.robot_spec`` and its negotiator's record from
+``Capabilities.to_robot``.
+
 Energy model (the seed and issue only say "battery drained by motion and work"; chosen here):
 
     P = idle_w + (mass + load) * g * crr * |v| + turn_w * |omega| / turn_rate + work_w * working
@@ -96,6 +104,21 @@ class RobotSpec:
     def cruise_power(self) -> float:
         """Mean draw (W) at top speed, no load, sensor on: the negotiation layer's ``power``."""
         return self.power(self.speed, 0.0, 0.0, True)
+
+    def to_robot(self, position=None, battery: float | None = None):
+        """The negotiation side's private :class:`agents.Robot` of this body, at ``position``
+        (m; default its start) with ``battery`` J left (default full): power = the cruise draw,
+        its top yaw rate and the executor's lane overlap
+        (:data:`envs.task_world.executors.LANE_OVERLAP`), so parts are priced with the lanes
+        the executor drives. The one conversion from a body to the negotiation's record."""
+        from agents import Robot
+        from envs.task_world.executors import LANE_OVERLAP
+
+        pos = self.position if position is None else tuple(map(float, position))
+        left = self.battery if battery is None else battery
+        return Robot(name=self.name, position=pos, speed=self.speed, sensor_width=self.sensor_width,
+                     battery=max(float(left), 1e-9), power=self.cruise_power(), payload=self.payload,
+                     skills=self.skills, turn_rate=self.turn_rate, lane_overlap=LANE_OVERLAP)
 
 
 #: defaults per robot type; a light fast scout, a general ground vehicle, a slow heavy hauler.

@@ -245,3 +245,33 @@ def test_an_area_task_gives_nothing_to_a_robot_without_a_footprint_sensor():
     res = negotiate(task, [arm, cam], rng=0)
     assert res.agreed and res.dims["arm"] == pytest.approx(0.0, abs=1e-6)
     assert res.dims["cam"] == pytest.approx(100.0)
+
+
+# --- the evaluation says why a part is unacceptable ---------------------------------------------
+def _reason(robot, task, deadline_s=None):
+    st = task.part_stats(np.array([[0.5] * task.n_items]), 1, 0, robot.position)
+    ev = evaluate_part(robot, st, deadline_s)
+    assert (ev.reason[0] is None) == bool(ev.feasible[0])
+    return ev.reason[0]
+
+
+def test_the_reason_names_the_first_broken_limit():
+    arm = Capabilities("arm", (0, 0), Locomotion(0.3, 50.0), Sensing(2.0, 0.0), payload_kg=3.0)
+    wheel = Capabilities("w", (0, 0), Locomotion(1.0, 20.0), Sensing(2.0, 1.0), payload_kg=0.0)
+    survey = JobsTask([dict(kind="survey", at=[2, 0], area_m2=10.0)])
+    rough_survey = JobsTask([dict(kind="survey", at=[2, 0], area_m2=10.0, terrain="rough")])
+    heavy = JobsTask([dict(kind="carry", at=[2, 0], to=[0, 0], mass=5.0)])
+    pick = JobsTask([dict(kind="pick", at=[1, 1], uses=2)])
+    assert _reason(arm.to_robot(), survey) == "no footprint sensor"
+    assert _reason(arm.to_robot(), rough_survey) == "cannot cross rough terrain"     # terrain comes first
+    assert _reason(arm.to_robot(), heavy) == "payload 3 kg < 5 kg"
+    assert _reason(wheel.to_robot(), heavy) == "payload 0 kg < 5 kg"                 # not the 1e-9 stand-in
+    assert _reason(wheel.to_robot(), pick) == "lacks bin_picking"
+    never = Robot("b", (0, 0), speed=1.0, figures=(SkillFigure("bin_picking", 0.0, 1.0, 5),))
+    assert _reason(never, pick) == "bin_picking never succeeds"
+    assert _reason(wheel.to_robot(), survey) is None
+    assert _reason(wheel.to_robot(ignore_skills=True), pick) is None
+    light = JobsTask([dict(kind="carry", at=[2, 0], to=[0, 0], mass=0.5)])
+    assert _reason(Robot("s", (0, 0), speed=0.1), light, deadline_s=5.0).endswith("> deadline 5 s")
+    assert _reason(Robot("e", (0, 0), speed=1.0, battery=1.0, power=100.0), light).endswith("> battery 1 J")
+

@@ -114,26 +114,23 @@ def build_setup(cfg: TeamMissionConfig, seed: int, team=None):
 
 def _assignment(plan, jobs, team) -> dict:
     """Robot -> the jobs it took, each with what it needs and every robot's price or refusal."""
-    from envs.task_world.job_allocation import bundle_times, refusal
+    from envs.task_world.job_allocation import bundle_evaluation
     from negotiation import JobsTask
+    from negotiation.jobs import JOB_KEYS
 
     byname = {j["name"]: j for j in jobs}
-    keys = ("kind", "at", "to", "area_m2", "uses", "mass", "terrain", "value", "skill", "name")
     robots = {c.name: c.to_robot() for c in team}
     out = {}
     for c in team:
         parts = []
         for n in plan.get(c.name, []):
             job = byname[n]
-            task = JobsTask([{k: job[k] for k in keys if k in job}])
+            task = JobsTask([{k: v for k, v in job.items() if k in JOB_KEYS}])
             others = {}
             for o in team:
-                why = refusal(o, job)
-                if why is not None:
-                    others[o.name] = {"refused": why}
-                else:
-                    t, _ = bundle_times(task, robots[o.name], np.ones((1, 1), bool), o.position)
-                    others[o.name] = {"price_s": round(float(t[0]), 3)}
+                ev = bundle_evaluation(task, robots[o.name], np.ones((1, 1), bool), o.position)
+                why = ev.reason[0]          # the negotiation's own reason (agents.utility)
+                others[o.name] = {"refused": why} if why is not None else {"price_s": round(float(ev.time_s[0]), 3)}
             parts.append({"job": n, "kind": job["kind"], "needs": job_needs(job), "decided_by": decided_by(c, job),
                           "price_s": others[c.name].get("price_s"),
                           "alternatives": {k: v for k, v in others.items() if k != c.name}})

@@ -8,18 +8,15 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from experiments import robot_schema
 from experiments.registry import ExperimentConfig, StrictModel
+from experiments.robot_schema import distinct_names
+from experiments.schema_types import Point2
 
 METHODS = ("negotiation", "auction", "cbba", "centralized", "skills_ignored")
 KIND_ORDER = ("survey", "inspect", "pick", "carry")
 DATA = Path(__file__).resolve().parents[2] / "data"
 TARGET_MODELS = ("cube", "satellite", "bar")
-
-
-def _check_xy(v, what: str = "[x, y]"):
-    if v is not None and (len(v) != 2 or not all(math.isfinite(c) for c in v)):
-        raise ValueError(f"must be {what} in m, got {v}")
-    return v
 
 
 def _check_box(v):
@@ -31,8 +28,8 @@ def _check_box(v):
 class JobConfig(StrictModel):
     name: str = Field(..., min_length=1, description="unique job name")
     kind: Literal["survey", "inspect", "pick", "carry"] = Field(..., description="what the job is")
-    at: list[float] = Field(..., description="[x, y] of the job (pick-up point of a carry; an inspect's target), m")
-    to: list[float] | None = Field(None, description="carry only: [x, y] drop point, m")
+    at: Point2 = Field(..., description="[x, y] of the job (pick-up point of a carry; an inspect's target), m")
+    to: Point2 | None = Field(None, description="carry only: [x, y] drop point, m")
     area_m2: float = Field(0.0, ge=0, description="survey only: area to sweep (a square centred on `at`), m^2")
     region: list[float] | None = Field(None, description="survey only: [x0, y0, x1, y1] instead of the square, m")
     uses: int = Field(1, ge=1, le=1000, description="skill uses (inspect: pose estimates; pick: objects) or objects carried")
@@ -46,8 +43,6 @@ class JobConfig(StrictModel):
         "satellite", description="inspect only: the target's model (its pose is estimated by EvoPose)")
     shapes: list[str] | None = Field(
         None, description="pick only: the shape of each object in the bin (default: the seed's five in turn)")
-
-    _xy = field_validator("at", "to")(classmethod(lambda cls, v: _check_xy(v)))
 
     @field_validator("region")
     @classmethod
@@ -106,9 +101,12 @@ class EvolvedConfig(StrictModel):
         return self
 
 
-class RobotConfig(StrictModel):
-    name: str = Field(..., min_length=1, description="unique robot name")
-    position: list[float] = Field(..., description="[x, y] start, m")
+class RobotConfig(robot_schema.RobotConfig):
+    """A team member: the shared robot fields (``speed`` measured for an evolved robot,
+    ``payload`` 10 kg by default, ``skills`` registered names) plus its locomotion, sensors,
+    skills' figures and price; :func:`experiments.kinds.team_mission.run.build_team` makes it an
+    :class:`agents.Capabilities` record."""
+
     speed: float | None = Field(None, gt=0, description="m/s (measured for an evolved robot)")
     energy_per_m: float | None = Field(None, gt=0, description="J/m (measured for an evolved robot)")
     rough_speed: float | None = Field(
@@ -124,8 +122,6 @@ class RobotConfig(StrictModel):
         default_factory=dict, description="skill -> measured variant name, or {run = DIR} / {file, variant}")
     cost_per_s: float = Field(1.0, gt=0, description="price of its time, value units per s")
     evolved: EvolvedConfig | None = Field(None, description="take locomotion from an evolved genome")
-
-    _xy = field_validator("position")(classmethod(lambda cls, v: _check_xy(v)))
 
     @field_validator("skills")
     @classmethod
@@ -212,11 +208,8 @@ class TeamMissionConfig(ExperimentConfig):
     @model_validator(mode="after")
     def _names(self):
         jn = [j.name for j in self.jobs]
-        rn = [r.name for r in self.robots]
-        for what, names in (("job", jn), ("robot", rn)):
-            dup = sorted({n for n in names if names.count(n) > 1})
-            if dup:
-                raise ValueError(f"duplicate {what} name(s) {dup}")
+        distinct_names("job", jn)
+        distinct_names("robot", [r.name for r in self.robots])
         if not self.jobs or not self.robots:
             raise ValueError("a team mission needs at least one job and one robot")
         for j in self.jobs:
@@ -235,10 +228,11 @@ class TeamMissionConfig(ExperimentConfig):
         if "negotiation" not in self.methods:
             raise ValueError("methods must include 'negotiation'")
         W, H = self.world.width, self.world.height
-        for what, name, p in [("job", j.name, j.at) for j in self.jobs] + \
-                [("job", j.name, j.to) for j in self.jobs if j.to] + [("robot", r.name, r.position) for r in self.robots]:
+        for name, p in [(j.name, j.at) for j in self.jobs] + [(j.name, j.to) for j in self.jobs if j.to]:
             if not (0 < p[0] < W and 0 < p[1] < H):
-                raise ValueError(f"{what} {name!r}: {p} lies outside the {W:g} x {H:g} m world")
+                raise ValueError(f"job {name!r}: {p} lies outside the {W:g} x {H:g} m world")
+        for r in self.robots:
+            r.check_inside(W, H, "world")
         for j in self.jobs:
             derived = self.job_terrain(j.at, j.to, self.survey_box(j, j.at) if j.kind == "survey" else None)
             if j.terrain is not None and j.terrain != derived:

@@ -223,3 +223,15 @@ def test_bad_terrain_and_zones_are_refused_with_what_is_allowed():
         MapSpec(objects=[[1, 1, 1.0]], object_zones=[[2, 0, 1, 1]])
     with pytest.raises(ValueError, match="rough_factor must be >= 1"):
         GridPlanner(MapSpec(), 0.4, rough_factor=0.5)
+
+
+def test_refusal_is_the_evaluation_reason():
+    from agents import Capabilities, Locomotion, Sensing
+    from envs.task_world.job_allocation import refusal
+    from negotiation import JobsTask
+
+    arm = Capabilities("arm", (0, 0), Locomotion(0.3, 50.0), Sensing(2.0, 0.0), payload_kg=3.0)
+    job = JobsTask([dict(kind="carry", at=[2, 0], to=[0, 0], mass=5.0, terrain="rough")]).jobs[0]
+    assert refusal(arm, job) == "cannot cross rough terrain"
+    job = JobsTask([dict(kind="inspect", at=[2, 0], uses=2)]).jobs[0]
+    assert refusal(arm, job) == "lacks pose_estimation" and refusal(arm, job, ignore_skills=True) is None
