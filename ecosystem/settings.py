@@ -19,11 +19,11 @@ school budgets and faster physics.
 from __future__ import annotations
 
 import math
-import types
-import typing
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from common.checks import no_bool_numbers
 
 __all__ = ["ArenaSettings", "SourceSettings", "EnergySettings", "MatingSettings",
            "ViabilitySettings", "SchoolSettings", "FaultSettings", "PhysicsSettings",
@@ -35,28 +35,13 @@ STAGES = ("move", "source", "mate")
 SELECTION = ("natural", "random")
 
 
-def _wants_number(annotation: Any) -> bool:
-    if annotation in (int, float):
-        return True
-    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        args = typing.get_args(annotation)
-        return bool not in args and any(a in (int, float) for a in args)
-    return False
-
-
 class _Table(BaseModel):
     """A settings table: unknown keys are errors, numbers are finite and not booleans,
     assignments are validated too."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
 
-    @field_validator("*", mode="before")
-    @classmethod
-    def _no_bool_numbers(cls, v: Any, info: ValidationInfo) -> Any:
-        field = cls.model_fields.get(info.field_name or "")
-        if field is not None and isinstance(v, bool) and _wants_number(field.annotation):
-            raise ValueError("a number is required here, not a boolean (true/false)")
-        return v
+    _no_bool_numbers = field_validator("*", mode="before")(classmethod(no_bool_numbers))
 
 
 class ArenaSettings(_Table):

@@ -33,30 +33,22 @@ executor's business (waiting), which the price cannot know without the others' p
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
 from agents.skill_registry import skill_spec
 from agents.utility import PartStats
+from common.checks import point2
 from negotiation.task import DiscreteTask
 
-__all__ = ["JobsTask", "JOB_KINDS"]
+__all__ = ["JobsTask", "JOB_KINDS", "JOB_KEYS"]
 
 #: job kind -> the skill it uses (None: no skill use)
 JOB_KINDS: dict[str, str | None] = {"survey": None, "inspect": "pose_estimation", "pick": "bin_picking",
                                     "carry": None}
-_KEYS = {"kind", "at", "to", "area_m2", "uses", "mass", "terrain", "value", "skill", "name"}
-
-
-def _xy(v: Any, what: str) -> np.ndarray:
-    try:
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be [x, y] in m, got {v!r}") from None
-    if a.shape != (2,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{what} must be finite [x, y] in m, got {v!r}")
-    return a
+#: the keys a job dict may have
+JOB_KEYS = frozenset({"kind", "at", "to", "area_m2", "uses", "mass", "terrain", "value", "skill", "name"})
 
 
 class JobsTask(DiscreteTask):
@@ -83,14 +75,14 @@ class JobsTask(DiscreteTask):
         for m, j in enumerate(jobs):
             if not isinstance(j, Mapping):
                 raise ValueError(f"job {m} must be a table, got {j!r}")
-            unknown = set(j) - _KEYS
+            unknown = set(j) - JOB_KEYS
             if unknown:
-                raise ValueError(f"job {m}: unknown key(s) {sorted(unknown)}; allowed: {sorted(_KEYS)}")
+                raise ValueError(f"job {m}: unknown key(s) {sorted(unknown)}; allowed: {sorted(JOB_KEYS)}")
             kind = j.get("kind")
             if kind not in JOB_KINDS:
                 raise ValueError(f"job {m}: unknown kind {kind!r}; allowed: {', '.join(JOB_KINDS)}")
-            at = _xy(j.get("at"), f"job {m} 'at'")
-            to = _xy(j["to"], f"job {m} 'to'") if kind == "carry" else at
+            at = np.asarray(point2(f"job {m} 'at'", j.get("at")))
+            to = np.asarray(point2(f"job {m} 'to'", j["to"])) if kind == "carry" else at
             if kind == "carry" and "to" not in j:
                 raise ValueError(f"job {m}: a carry needs 'to'")
             uses = j.get("uses", 1)

@@ -4,6 +4,14 @@ A :class:`RobotSpec` is the physical robot the 2-D world simulates (mass, radius
 turn rate, sensors, battery, payload). ``ROBOT_TYPES`` gives defaults per type; a config names
 a ``type`` and may override any field.
 
+Which record is which: a ``RobotSpec`` is the *body* (what the world simulates). The
+negotiation side never reads it: it reads :class:`agents.Robot`, the negotiation-side truth of a
+robot's capabilities, made from a body by :meth:`RobotSpec.to_robot` (the robot's current
+position and battery at each allocation). A team described by measured capabilities
+(:class:`agents.Capabilities`, the ``team_mission`` kind) goes the other way: its body comes
+from ``envs.task_world.job_mission.robot_spec`` and its negotiator's record from
+``Capabilities.to_robot``.
+
 Energy model (the seed and issue only say "battery drained by motion and work"; chosen here):
 
     P = idle_w + (mass + load) * g * crr * |v| + turn_w * |omega| / turn_rate + work_w * working
@@ -20,24 +28,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from common.checks import point2, positive
+
 __all__ = ["RobotSpec", "ROBOT_TYPES", "make_robot", "G", "CRR", "ROUGH_FACTOR"]
 
 G = 9.81
 CRR = 0.05
 #: a wheeled robot's speed on rough terrain, as a fraction of its top speed (when not given)
 ROUGH_FACTOR = 0.3
-
-
-def _pos(name: str, v, *, allow_zero: bool = False, allow_inf: bool = False) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise TypeError(f"robot {name} must be a number, got {v!r}") from None
-    bad = math.isnan(f) or f < 0 or (f == 0 and not allow_zero) or (math.isinf(f) and not allow_inf)
-    if bad:
-        raise ValueError(f"robot {name} must be a {'non-negative' if allow_zero else 'positive'} "
-                         f"{'' if allow_inf else 'finite '}number, got {v!r}")
-    return f
 
 
 @dataclass(frozen=True)
@@ -76,23 +74,17 @@ class RobotSpec:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"robot name must be a non-empty string, got {self.name!r}")
-        try:
-            x, y = (float(c) for c in self.position)
-        except (TypeError, ValueError):
-            raise ValueError(f"robot {self.name!r}: position must be [x, y] in m, got {self.position!r}") from None
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError(f"robot {self.name!r}: position must be finite, got {self.position!r}")
-        object.__setattr__(self, "position", (x, y))
+        who = f"robot {self.name!r}"
+        object.__setattr__(self, "position", point2(f"{who} position", self.position))
         object.__setattr__(self, "heading", float(self.heading))
         for f in ("mass", "radius", "speed", "turn_rate", "sensor_range", "sensor_width", "fov", "comm_range"):
-            object.__setattr__(self, f, _pos(f"{self.name!r} {f}", getattr(self, f)))
-        object.__setattr__(self, "battery", _pos(f"{self.name!r} battery", self.battery, allow_inf=True))
-        object.__setattr__(self, "payload", _pos(f"{self.name!r} payload", self.payload, allow_zero=True, allow_inf=True))
+            object.__setattr__(self, f, positive(f"{who} {f}", getattr(self, f)))
+        object.__setattr__(self, "battery", positive(f"{who} battery", self.battery, inf=True))
+        object.__setattr__(self, "payload", positive(f"{who} payload", self.payload, zero=True, inf=True))
         for f in ("idle_w", "work_w", "turn_w"):
-            object.__setattr__(self, f, _pos(f"{self.name!r} {f}", getattr(self, f), allow_zero=True))
+            object.__setattr__(self, f, positive(f"{who} {f}", getattr(self, f), zero=True))
         if self.rough_speed is not None:
-            object.__setattr__(self, "rough_speed", _pos(f"{self.name!r} rough_speed", self.rough_speed,
-                                                         allow_zero=True))
+            object.__setattr__(self, "rough_speed", positive(f"{who} rough_speed", self.rough_speed, zero=True))
         if not isinstance(self.n_rays, int) or isinstance(self.n_rays, bool) or self.n_rays < 2:
             raise ValueError(f"robot {self.name!r}: n_rays must be an integer >= 2, got {self.n_rays!r}")
         if isinstance(self.skills, str):
@@ -112,6 +104,21 @@ class RobotSpec:
     def cruise_power(self) -> float:
         """Mean draw (W) at top speed, no load, sensor on: the negotiation layer's ``power``."""
         return self.power(self.speed, 0.0, 0.0, True)
+
+    def to_robot(self, position=None, battery: float | None = None):
+        """The negotiation side's private :class:`agents.Robot` of this body, at ``position``
+        (m; default its start) with ``battery`` J left (default full): power = the cruise draw,
+        its top yaw rate and the executor's lane overlap
+        (:data:`envs.task_world.executors.LANE_OVERLAP`), so parts are priced with the lanes
+        the executor drives. The one conversion from a body to the negotiation's record."""
+        from agents import Robot
+        from envs.task_world.executors import LANE_OVERLAP
+
+        pos = self.position if position is None else tuple(map(float, position))
+        left = self.battery if battery is None else battery
+        return Robot(name=self.name, position=pos, speed=self.speed, sensor_width=self.sensor_width,
+                     battery=max(float(left), 1e-9), power=self.cruise_power(), payload=self.payload,
+                     skills=self.skills, turn_rate=self.turn_rate, lane_overlap=LANE_OVERLAP)
 
 
 #: defaults per robot type; a light fast scout, a general ground vehicle, a slow heavy hauler.
