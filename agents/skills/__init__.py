@@ -1,3 +1,6 @@
+"""The robots' skills: EvoPose (pose from an image by evolution, tracking) and its peers, the
+satellite approach, point clouds and point pair features, calibration, the 5-DOF arm, the
+vision-host/controller link, bin picking, and one skill attempt at the moment of use."""
 from agents.skills.evopose import EvoPoseConfig, PoseResult, PoseTracker, estimate_pose  # noqa: E501
 from agents.skills.pointcloud import deproject, voxel_downsample, uniform_downsample, remove_statistical_outliers, estimate_normals, normalise, sample_mesh_area_weighted, sample_mesh_poisson_disk, read_ply, write_ply  # noqa: E501
 from agents.skills.ppf import PPFMatcher, ppf_feature  # noqa: E501

@@ -54,16 +54,11 @@ from evolution.tracking import Techniques
 from experiments.plotting import by_seed, colour, figure, pose_error_bands, save, seed_bars
 from experiments.registry import ExperimentConfig, Kind, StrictModel, register
 from experiments.runlog import timer
+from experiments.schema_types import CameraConfig
 
 STATIC_METHODS = ("evopose", "evopose_eq11", "evopose_alternate", "cma", "solvepnp_known_correspondences")
 TRACK_METHODS = ("evopose", "evopose_carry_over", "evopose_no_tracking")
 ModelName = Literal["cube", "satellite", "bar"]
-
-
-class Camera(StrictModel):
-    focal_px: float = Field(800.0, gt=0, description="focal length, px")
-    width: int = Field(640, ge=16, description="image width, px")
-    height: int = Field(480, ge=16, description="image height, px")
 
 
 class StaticTask(StrictModel):
@@ -127,7 +122,7 @@ class PoseConfig(ExperimentConfig):
     methods: list[Literal["evopose", "evopose_eq11", "evopose_alternate", "cma",
                           "solvepnp_known_correspondences"]] = Field(
         default_factory=lambda: list(STATIC_METHODS), description="static methods side by side")
-    camera: Camera = Field(default_factory=Camera)
+    camera: CameraConfig = Field(default_factory=CameraConfig)
     static: StaticTask = Field(default_factory=StaticTask)
     tracking: TrackingTask = Field(default_factory=TrackingTask)
 

@@ -211,9 +211,9 @@ class NegotiateConfig(ExperimentConfig):
         return v
 
     def negotiator_config(self):
-        """The :class:`negotiation.NegotiatorConfig` every seat of this config negotiates with."""
+        """The :class:`agents.NegotiatorConfig` every seat of this config negotiates with."""
         from evolution import EAConfig
-        from negotiation import NegotiatorConfig
+        from agents import NegotiatorConfig
 
         return NegotiatorConfig(delta=self.delta, enumerate_limit=self.enumerate_limit,
                                 ea=EAConfig(pop_size=self.pop_size, generations=self.generations,

@@ -75,10 +75,10 @@ attitude guidance only); ``closest_approach_m`` (true, to the target centre), ``
 
 from experiments.kinds.satellite.plots import plot
 from experiments.kinds.satellite.run import plan_from_config, run
-from experiments.kinds.satellite.schema import Camera, Chaser, Mission, Orbit, SatelliteConfig, Target
+from experiments.kinds.satellite.schema import ChaserCamera, Chaser, Mission, Orbit, SatelliteConfig, Target
 from experiments.registry import Kind, register
 
-__all__ = ["SatelliteConfig", "Orbit", "Target", "Chaser", "Mission", "Camera", "plan_from_config", "run",
+__all__ = ["SatelliteConfig", "Orbit", "Target", "Chaser", "Mission", "ChaserCamera", "plan_from_config", "run",
            "plot", "KIND"]
 
 KIND = register(Kind(name="satellite", schema=SatelliteConfig, run=run, plot=plot,

@@ -11,14 +11,9 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from experiments.registry import ExperimentConfig, StrictModel
+from experiments.schema_types import CameraConfig, Vec3
 
-__all__ = ["Orbit", "Target", "Chaser", "Mission", "Camera", "SatelliteConfig"]
-
-
-def _vec3(v, name):
-    if len(v) != 3:
-        raise ValueError(f"{name} must have 3 components, got {len(v)}")
-    return v
+__all__ = ["Orbit", "Target", "Chaser", "Mission", "ChaserCamera", "SatelliteConfig"]
 
 
 class Orbit(StrictModel):
@@ -26,33 +21,27 @@ class Orbit(StrictModel):
 
 
 class Target(StrictModel):
-    inertia: list[float] = Field(default_factory=lambda: [900.0, 600.0, 1000.0],
-                                 description="principal moments, kg m^2")
+    inertia: Vec3 = Field(default_factory=lambda: [900.0, 600.0, 1000.0],
+                          description="principal moments, kg m^2")
     spin_deg_s: float = Field(1.0, ge=0, le=30, description="initial tumble rate, deg/s")
 
     @field_validator("inertia")
     @classmethod
-    def _pos(cls, v):
-        _vec3(v, "inertia")
+    def _positive_moments(cls, v):
         if any(x <= 0 for x in v):
             raise ValueError(f"inertia moments must be > 0, got {v}")
         return v
 
 
 class Chaser(StrictModel):
-    start: list[float] = Field(default_factory=lambda: [0.0, -60.0, 0.0],
-                               description="initial position relative to the target in LVLH, m")
-    start_velocity: list[float] = Field(default_factory=lambda: [0.0, 0.05, 0.0], description="m/s")
+    start: Vec3 = Field(default_factory=lambda: [0.0, -60.0, 0.0],
+                        description="initial position relative to the target in LVLH, m")
+    start_velocity: Vec3 = Field(default_factory=lambda: [0.0, 0.05, 0.0], description="m/s")
     max_accel: float = Field(0.05, gt=0, description="thrust acceleration limit, m/s^2")
     slew_rate_deg_s: float = Field(3.0, gt=0, le=180, description="attitude slew-rate limit of the docking axis, deg/s")
     bandwidth: float = Field(0.03, gt=0, le=1, description="guidance PD natural frequency, rad/s")
     dock_bandwidth: float = Field(0.1, gt=0, le=1, description="PD natural frequency while turning with the "
                                                                 "target (attitude guidance: alignment and final approach), rad/s")
-
-    @field_validator("start", "start_velocity")
-    @classmethod
-    def _three(cls, v):
-        return _vec3(v, "vector")
 
 
 class Mission(StrictModel):
@@ -84,22 +73,21 @@ class Mission(StrictModel):
         return self
 
 
-class Camera(StrictModel):
+class ChaserCamera(CameraConfig):
+    """The chaser's two cameras (far and near range), their noise and the lighting."""
+
     focal_px: float = Field(800.0, gt=0, description="far-range camera focal length, px")
     near_focal_px: float = Field(300.0, gt=0, description="near-range (wide-angle) camera focal length, px")
     near_range_m: float = Field(12.0, ge=0, description="estimated range below which the near camera images "
                                                         "the target (0: never)")
-    width: int = Field(640, ge=16)
-    height: int = Field(480, ge=16)
     noise_px: float = Field(0.5, ge=0)
     shadow_drop: float = Field(0.5, ge=0, le=1, description="probability a shadowed corner is lost")
     glints: float = Field(0.5, ge=0, description="mean reflections (false points) per frame")
-    sun: list[float] = Field(default_factory=lambda: [1.0, 0.4, 0.3], description="Sun direction, LVLH")
+    sun: Vec3 = Field(default_factory=lambda: [1.0, 0.4, 0.3], description="Sun direction, LVLH")
 
     @field_validator("sun")
     @classmethod
     def _sun(cls, v):
-        _vec3(v, "sun")
         if np.linalg.norm(v) == 0:
             raise ValueError("sun direction must be non-zero")
         return v
@@ -117,7 +105,7 @@ class SatelliteConfig(ExperimentConfig):
     target: Target = Field(default_factory=Target)
     chaser: Chaser = Field(default_factory=Chaser)
     mission: Mission = Field(default_factory=Mission)
-    camera: Camera = Field(default_factory=Camera)
+    camera: ChaserCamera = Field(default_factory=ChaserCamera)
 
     @model_validator(mode="after")
     def _budgets(self):
