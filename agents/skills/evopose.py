@@ -148,9 +148,16 @@ class EvoPoseConfig:
     visible_only: bool | None = None
     cover_share: float = 0.6
     cover_starts: str = "bc"
+    cover_inplane: bool = False
+    cover_perspective: bool = False
+    cover_zclip: bool = False
+    cover_score: str = "robust"
     cover_keep: int = 60
     refine_steps: int = 8
     final_select: str = "mutual"
+    final_polish: int = 0
+    final_polish_nfev: int = 40
+    final_squared: bool = False
     ea: TrackingEAConfig = field(default_factory=lambda: TrackingEAConfig(pop_size=100))
     # EA settings chosen on the SoftPOSIT cube (12 seeds, 15000 evaluations): BLX alpha 0.5-0.7
     # with a mutation step of 0.3 x the population spread solved 12/12 with eq. (11); alpha 0.1
@@ -284,7 +291,7 @@ def match_points(s, model_points, image_points, K, radius: float) -> np.ndarray:
     return np.column_stack([i[ok], j_of_i[ok]])
 
 
-def _polish(s, model, image, K, radius) -> tuple[np.ndarray, int]:
+def _polish(s, model, image, K, radius, max_nfev: int = 200) -> tuple[np.ndarray, int]:
     from scipy.optimize import least_squares
 
     pairs = match_points(s, model, image, K, radius)
@@ -298,7 +305,7 @@ def _polish(s, model, image, K, radius) -> tuple[np.ndarray, int]:
         r = (uv[0] - P).ravel()
         return np.where(np.isfinite(r), r, 1e4)
 
-    sol = least_squares(resid, s, method="lm", max_nfev=200, xtol=1e-12, ftol=1e-12)
+    sol = least_squares(resid, s, method="lm", max_nfev=max_nfev, xtol=1e-12, ftol=1e-12)
     x = sol.x.copy()
     x[3:] = wrap_angles(x[3:])
     if fitness_eq11(x, model, image, K)[0] <= fitness_eq11(s, model, image, K)[0] + 1e-9:
@@ -435,10 +442,17 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     from agents.skills.evopose_cover import cover_candidates, distinct, refine_batch
     from agents.skills.evopose_problem import robust_fitness
 
-    cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP, cfg.cover_starts)
+    cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP, cfg.cover_starts,
+                                   cfg.cover_inplane, cfg.cover_perspective,
+                                   np.exp(g[2]) if cfg.cover_zclip else None)
     ext = float(np.linalg.norm(image.max(axis=0) - image.min(axis=0)))
     tau = max(0.1 * ext, cfg.tau_end)
-    fc = robust_fitness(cand, model, image, K, tau, cfg.w_model, _visible(cfg, True))
+    if cfg.cover_score == "mutual":
+        from agents.skills.evopose_problem import mutual_fitness
+
+        fc = mutual_fitness(cand, model, image, K, tau, _visible(cfg, True))
+    else:
+        fc = robust_fitness(cand, model, image, K, tau, cfg.w_model, _visible(cfg, True))
     evals += len(cand)
     keep = distinct(cand, fc, cfg.cover_keep)
     X, e = refine_batch(cand[keep], model, image, K, np.geomspace(tau, cfg.tau_end, cfg.refine_steps))
@@ -448,6 +462,8 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     evals += len(X)
     best_s, best_f = X[int(np.argmin(f))].copy(), float(f.min())
     left = budget - evals - 1
+    if cfg.final_polish:  # kept for the final ranking and the polish of its best candidates
+        left -= len(X) + 1 + cfg.final_polish * cfg.final_polish_nfev
     gens = 0
     if left >= 2 * cfg.pop_size:
         # the EA starts from the refined candidates (best first) in the image genotype, the box
@@ -477,6 +493,17 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
         fm = mutual_fitness(X, model, image, K, cfg.tau_end, _visible(cfg, True))
         evals += len(X)
         best_s = X[int(np.argmin(fm))].copy()
+        if cfg.final_polish:
+            from agents.skills.evopose_cover import distinct
+
+            top = distinct(X, fm, cfg.final_polish, 10.0)
+            Xp = X[top].copy()
+            for r in range(len(Xp)):
+                Xp[r], nf = _polish(Xp[r], model, image, K, cfg.inlier_px, cfg.final_polish_nfev)
+                evals += nf
+            fp = mutual_fitness(Xp, model, image, K, cfg.tau_end, _visible(cfg, True), cfg.final_squared)
+            evals += len(Xp)
+            best_s = Xp[int(np.argmin(fp))].copy()
     res = finish_pose(best_s, model, image, K, cfg, evals, t0)
     res.generations = int(gens)
     return res

@@ -143,7 +143,8 @@ ICP_DECAY = 0.6
 
 
 def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS,
-                     starts: str = "bc") -> tuple[np.ndarray, int]:
+                     starts: str = "bc", inplane: bool = False,
+                     perspective: bool = False, zrange=None) -> tuple[np.ndarray, int]:
     """Chromosomes (S n_rot, 6) — each cover rotation with the translation fitted from each of
     the S = ``len(starts)`` starts of :func:`_initial_scales`, start by start — and the
     evaluations spent (``S n_rot iters``)."""
@@ -154,12 +155,21 @@ def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS,
     f = 0.5 * (K[0, 0] + K[1, 1])
     starts, spread = _initial_scales(Y0, image, starts)
     Rm = np.concatenate([Rm0] * len(starts))
-    Y = np.concatenate([Y0] * len(starts))
+    Y = Yxy = np.concatenate([Y0] * len(starts))
+    if perspective:
+        Yz = np.concatenate([np.einsum("nj,mj->nm", Rm0[:, 2], model)] * len(starts))
     c = starts[:, :, :2].reshape(-1, 2)
     s = starts[:, :, 2].reshape(-1)
+    if zrange is not None:  # the scale f / Tz kept within the search box's depths
+        s_lo, s_hi = f / zrange[1], f / zrange[0]
+        s = np.clip(s, s_lo, s_hi)
     n_rot2 = len(Rm)
     n = len(image)
     for it in range(iters):
+        if perspective:  # u = c + s (xy - z ray(c)) / (1 + z s / f): exact for the current (c, s)
+            ray = (c - K[:2, 2]) / np.array([K[0, 0], K[1, 1]])
+            den_z = np.maximum(1.0 + Yz * (s / f)[:, None], 0.2)
+            Y = (Yxy - Yz[..., None] * ray[:, None, :]) / den_z[..., None]
         tau = (ICP_TAU0 * spread * ICP_DECAY ** it + 3.0)[:, None]
         proj = c[:, None, :] + s[:, None, None] * Y
         d = np.linalg.norm(image[None, :, None, :] - proj[:, None, :, :], axis=-1)  # (N, P, M)
@@ -173,10 +183,26 @@ def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS,
         sw = W.sum(1)
         pm = (W[..., None] * P).sum(1) / sw[:, None]
         ym = (W[..., None] * Yy).sum(1) / sw[:, None]
-        num = (W * ((P - pm[:, None]) * (Yy - ym[:, None])).sum(-1)).sum(1)
-        den = (W * ((Yy - ym[:, None]) ** 2).sum(-1)).sum(1)
+        Pc, Yc = P - pm[:, None], Yy - ym[:, None]
+        num = (W * (Pc * Yc).sum(-1)).sum(1)
+        den = (W * (Yc ** 2).sum(-1)).sum(1)
+        if inplane:  # 2-D similarity (weighted Procrustes): in-plane rotation th and scale
+            crs = (W * (Yc[..., 0] * Pc[..., 1] - Yc[..., 1] * Pc[..., 0])).sum(1)
+            th = np.arctan2(crs, num)
+            num = np.hypot(num, crs)
         s_new = np.where(den > 1e-12, num / np.maximum(den, 1e-12), s)
         ok = (sw > 3) & (s_new > 0)
+        if inplane:
+            th = np.where(ok, th, 0.0)
+            ct, st = np.cos(th), np.sin(th)
+            Rz = np.zeros((n_rot2, 3, 3))
+            Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = ct, -st, st, ct, 1.0
+            Rm = Rz @ Rm
+            Yxy = np.einsum("nij,nmj->nmi", Rz[:, :2, :2], Yxy)
+            Y = Yxy if not perspective else Y
+            ym = np.einsum("nij,nj->ni", Rz[:, :2, :2], ym)
+        if zrange is not None:
+            s_new = np.clip(s_new, s_lo, s_hi)
         s = np.where(ok, s_new, s)
         c = np.where(ok[:, None], pm - s[:, None] * ym, c)
     z = f / s

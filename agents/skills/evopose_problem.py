@@ -300,7 +300,8 @@ def robust_fitness(pop, model_points, image_points, K, tau: float, w_model: floa
     return f
 
 
-def mutual_fitness(pop, model_points, image_points, K, tau: float, visible_only: bool = True) -> np.ndarray:
+def mutual_fitness(pop, model_points, image_points, K, tau: float, visible_only: bool = True,
+                   squared: bool = False) -> np.ndarray:
     """A one-to-one variant of the robust fitness, for ranking finished candidates (px):
     ``sum_i c_i + sum_j c'_j`` where an image point i and a (visible, with ``visible_only``)
     model point j that are each other's nearest and closer than ``tau`` cost their distance
@@ -319,6 +320,9 @@ def mutual_fitness(pop, model_points, image_points, K, tau: float, visible_only:
     dij = np.take_along_axis(d, j[..., None], 2)[..., 0]
     mutual = (np.take_along_axis(i_of_j, j, 1) == np.arange(d.shape[1])[None]) & (dij < tau)
     n_pairs = mutual.sum(axis=1)
+    if squared:
+        cost_img = np.where(mutual, dij * dij, tau * tau).sum(axis=1)
+        return cost_img + tau * tau * (vis.sum(axis=1) - n_pairs)
     cost_img = np.where(mutual, dij, tau).sum(axis=1)
     return cost_img + tau * (vis.sum(axis=1) - n_pairs)
 
