@@ -73,8 +73,10 @@ def grid_scenes(seeds):
 PEERS = {
     "evopose": "EvoPose defaults (EvoPoseConfig(pop_size=50, budget=10000), as pose_grid runs it): the "
                "global stage (cover_rotations=2000, cover_share=0.6: the budget buys 500 rotations x 2 "
-               "translation starts, cover_keep=60, refine_steps=8, visibility in the stage, "
-               "final_select='mutual') then the seeded EA",
+               "translation starts, perspective ICP, candidates ranked by the mutual score, cover_keep=60, "
+               "refine_steps=8, visibility in the stage, final_select='mutual') then the seeded EA, then "
+               "the 5 best distinct candidates polished (batched least squares) and ranked by the squared "
+               "mutual score",
     "evopose_no_cover": "EvoPose without the global stage: EvoPoseConfig(pop_size=50, budget=10000, "
                         "cover_rotations=0), the EA alone from a random population (the default before "
                         "issue 15)",

@@ -62,6 +62,27 @@ Choices (the seed does not fix them):
   solvePnP solves and from 61 % to 83 % of the clean ones (the plain EA: 38 % and 78 %; on
   seed 1, not used to choose: 87 % / 83 %), at ~0.2 s CPU a solve on the loaded VM, 0.6x the
   plain EA's — so it is the default. See BENCHMARKS.md (EvoPose) for the figures and what is still missing.
+- **Second round (issue 15)**: of the 12 failures left on the solvable scenes, most were the
+  bar, and three causes were measured: (1) the cover's weak-perspective ICP puts an
+  off-axis bar tilted in depth ~20 % too near even at the true rotation, so the truth's basin
+  scored badly — the ICP now uses the full perspective model for the current scale and
+  centre (``cover_perspective``); (2) the cover's candidates were ranked by the robust
+  fitness, which scores a pose that piles all corners onto one image point (the bar seen
+  end-on, scale -> 0) among the best — they are now ranked by the one-to-one ``mutual``
+  score (``cover_score``); (3) the bar's near-twin, rolled ~90 degrees about its long axis
+  (cross-section 3 x 3.7 cm), was preferred by the L1 mutual score over the truth although
+  the truth has the smaller squared residual after both are polished — the 5 best distinct
+  final candidates are polished (batched least squares on their matched points) and ranked
+  by the squared mutual score (``final_polish``, ``final_squared``). Together, seed 0: 80 ->
+  86 of the 92 solvable scenes (93 %), clean 15/18 both, all 85 -> 91 of 108; seed 1 (not
+  used to choose): 72 -> 74 of 83 solvable, clean 15/18 both, all 77 -> 80; no model lost on
+  either seed; CPU per solve as before (the polish is batched). Each alone gave 80-84 of 92.
+  In-plane rotation in the ICP (``cover_inplane``) added one scene on seed 0 but lost a cube
+  and a satellite on seed 1, so it stays off. Still failing: search failures (the truth's
+  basin not among the candidates: the bar with missing corners, cubes with 20 % missing and
+  a false positive per corner) and clean bar scenes where the rolled twin fits better than
+  the truth even in squared error (pose_grid seed 0 scene 84), which no correspondence-free
+  score can tell apart.
 """
 
 from __future__ import annotations
@@ -122,9 +143,17 @@ class EvoPoseConfig:
     the plain EA or tracking frames, each as measured.
     ``final_select``: how the global stage ranks its refined candidates and the EA's best at
     the end — ``"mutual"`` (:func:`agents.skills.evopose_problem.mutual_fitness`, one-to-one
-    matches only) or ``"robust"`` (the search fitness). The global stage is the default since
-    issue 15: see the module docstring and :mod:`agents.skills.evopose_cover` for what it
-    measured and what still fails."""
+    matches only) or ``"robust"`` (the search fitness); with ``"mutual"`` the ``final_polish``
+    best distinct candidates get ``final_polish_steps`` batched least-squares steps on their
+    matched points (:func:`agents.skills.evopose_cover.polish_batch`; 0: none) and are ranked
+    by the squared mutual score (``final_squared``; else its L1 form); the EA's share leaves
+    room for it. ``cover_perspective``: the cover's ICP uses the full perspective projection
+    at its current centre and scale (else weak perspective); ``cover_inplane``: it also fits an
+    in-plane rotation (off: measured not better); ``cover_score``: how the cover's candidates
+    are ranked before ``cover_keep`` are refined (``"mutual"`` or ``"robust"``). The global
+    stage is the default since issue 15: see the module docstring ("Second round" for the
+    last four settings) and :mod:`agents.skills.evopose_cover` for what it measured and what
+    still fails."""
 
     pop_size: int = 50
     budget: int = 15000
@@ -148,16 +177,15 @@ class EvoPoseConfig:
     visible_only: bool | None = None
     cover_share: float = 0.6
     cover_starts: str = "bc"
-    cover_inplane: bool = False
-    cover_perspective: bool = False
-    cover_zclip: bool = False
-    cover_score: str = "robust"
     cover_keep: int = 60
+    cover_perspective: bool = True
+    cover_inplane: bool = False
+    cover_score: str = "mutual"
     refine_steps: int = 8
     final_select: str = "mutual"
-    final_polish: int = 0
-    final_polish_nfev: int = 40
-    final_squared: bool = False
+    final_polish: int = 5
+    final_polish_steps: int = 5
+    final_squared: bool = True
     ea: TrackingEAConfig = field(default_factory=lambda: TrackingEAConfig(pop_size=100))
     # EA settings chosen on the SoftPOSIT cube (12 seeds, 15000 evaluations): BLX alpha 0.5-0.7
     # with a mutation step of 0.3 x the population spread solved 12/12 with eq. (11); alpha 0.1
@@ -196,6 +224,11 @@ class EvoPoseConfig:
             raise ValueError(f"cover_starts must be distinct letters of 'abc', got {self.cover_starts!r}")
         if not 0 < self.cover_share < 1:
             raise ValueError(f"cover_share must be in (0, 1), got {self.cover_share}")
+        if self.cover_score not in ("robust", "mutual"):
+            raise ValueError(f"cover_score must be 'robust' or 'mutual', got {self.cover_score!r}")
+        if self.final_polish < 0 or self.final_polish_steps < 1:
+            raise ValueError("need final_polish >= 0 and final_polish_steps >= 1, got "
+                             f"{self.final_polish}, {self.final_polish_steps}")
         if self.final_select not in ("robust", "mutual"):
             raise ValueError(f"final_select must be 'robust' or 'mutual', got {self.final_select!r}")
         if not 0 <= self.min_confidence <= 1:
@@ -291,7 +324,7 @@ def match_points(s, model_points, image_points, K, radius: float) -> np.ndarray:
     return np.column_stack([i[ok], j_of_i[ok]])
 
 
-def _polish(s, model, image, K, radius, max_nfev: int = 200) -> tuple[np.ndarray, int]:
+def _polish(s, model, image, K, radius) -> tuple[np.ndarray, int]:
     from scipy.optimize import least_squares
 
     pairs = match_points(s, model, image, K, radius)
@@ -305,7 +338,7 @@ def _polish(s, model, image, K, radius, max_nfev: int = 200) -> tuple[np.ndarray
         r = (uv[0] - P).ravel()
         return np.where(np.isfinite(r), r, 1e4)
 
-    sol = least_squares(resid, s, method="lm", max_nfev=max_nfev, xtol=1e-12, ftol=1e-12)
+    sol = least_squares(resid, s, method="lm", max_nfev=200, xtol=1e-12, ftol=1e-12)
     x = sol.x.copy()
     x[3:] = wrap_angles(x[3:])
     if fitness_eq11(x, model, image, K)[0] <= fitness_eq11(s, model, image, K)[0] + 1e-9:
@@ -443,8 +476,7 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     from agents.skills.evopose_problem import robust_fitness
 
     cand, evals = cover_candidates(model, image, K, n_rot, _COVER_ICP, cfg.cover_starts,
-                                   cfg.cover_inplane, cfg.cover_perspective,
-                                   np.exp(g[2]) if cfg.cover_zclip else None)
+                                   cfg.cover_inplane, cfg.cover_perspective)
     ext = float(np.linalg.norm(image.max(axis=0) - image.min(axis=0)))
     tau = max(0.1 * ext, cfg.tau_end)
     if cfg.cover_score == "mutual":
@@ -462,8 +494,8 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
     evals += len(X)
     best_s, best_f = X[int(np.argmin(f))].copy(), float(f.min())
     left = budget - evals - 1
-    if cfg.final_polish:  # kept for the final ranking and the polish of its best candidates
-        left -= len(X) + 1 + cfg.final_polish * cfg.final_polish_nfev
+    if cfg.final_select == "mutual":  # kept for the final ranking and polish (at most 11 a step)
+        left -= len(X) + 1 + cfg.final_polish * (cfg.final_polish_steps * 11 + 1)
     gens = 0
     if left >= 2 * cfg.pop_size:
         # the EA starts from the refined candidates (best first) in the image genotype, the box
@@ -494,15 +526,17 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
         evals += len(X)
         best_s = X[int(np.argmin(fm))].copy()
         if cfg.final_polish:
-            from agents.skills.evopose_cover import distinct
+            # the best distinct candidates polished on their matched points (least squares), then
+            # ranked by the squared one-to-one score: the thin bar's near-twin rolled ~90 degrees
+            # about its long axis (cross-section 3 x 3.7 cm) fits about as well as the truth
+            # until both are polished, and the L1 score prefers the twin where the squared one,
+            # the Gaussian-noise likelihood, does not
+            from agents.skills.evopose_cover import distinct, polish_batch
 
             top = distinct(X, fm, cfg.final_polish, 10.0)
-            Xp = X[top].copy()
-            for r in range(len(Xp)):
-                Xp[r], nf = _polish(Xp[r], model, image, K, cfg.inlier_px, cfg.final_polish_nfev)
-                evals += nf
+            Xp, nf = polish_batch(X[top], model, image, K, cfg.inlier_px, cfg.final_polish_steps)
             fp = mutual_fitness(Xp, model, image, K, cfg.tau_end, _visible(cfg, True), cfg.final_squared)
-            evals += len(Xp)
+            evals += nf + len(Xp)
             best_s = Xp[int(np.argmin(fp))].copy()
     res = finish_pose(best_s, model, image, K, cfg, evals, t0)
     res.generations = int(gens)

@@ -55,6 +55,16 @@ nearby settings, so single points are noise. Of the remaining failures on solvab
 nearly all are still search failures (the truth scores better than the answer): the bar with
 missing corners or 2 px noise, and the cube with missing corners and false positives.
 
+Second round (issue 15; figures in :mod:`agents.skills.evopose`'s docstring): at the true
+rotation the weak-perspective ICP still put an off-axis bar tilted in depth ~20 % too near;
+the ICP now fits ``u = c + s (xy - z r(c)) / (1 + z s / f)`` (``r(c)`` the ray of the image
+centre ``c``; exact for the current ``c`` and ``s``, so the iteration is a fixed point of the
+true projection), which finds it within 1 %. Ranking the candidates by the one-to-one mutual
+score instead of the robust fitness stops poses that pile every corner onto one image point
+(scale -> 0) from filling the kept set. Seed 0: 80 -> 86 of the 92 solvable scenes together
+with the final polish and squared ranking; an in-plane rotation in the ICP (2-D Procrustes)
+was tried and is kept as an option only (``inplane``).
+
 - :func:`so3_cover` ``(n)``: ``n`` rotations spread uniformly over SO(3), a super-Fibonacci
   spiral (Alexa, CVPR 2022) — deterministic, no clustering at the poles as Euler grids have.
 - :func:`cover_candidates`: for each rotation and each of the two starts, the weak-perspective
@@ -62,11 +72,16 @@ missing corners or 2 px noise, and the cube with missing corners and false posit
   ``ICP_ITERS`` iterations of trimmed 2-D ICP in closed form (both directions, truncation
   shrinking from the start's image spread), vectorised over all rotations and starts; one
   iteration costs about one fitness evaluation per rotation and start.
+  With ``perspective`` (default) the model's projection uses the full perspective for the
+  current centre and scale; with ``inplane`` the fit also rotates the model about the optical
+  axis.
 - :func:`distinct` keeps the best candidates at least ``min_deg`` apart in rotation.
 - :func:`refine_batch`: Levenberg-Marquardt on all kept candidates at once, minimising
   ``sum min(d, tau)^2`` over image-to-model and model-to-image nearest pairs with ``tau``
   annealed to the fitness' final threshold; Jacobians by forward differences (7 projections a
   step).
+- :func:`polish_batch`: least squares on every candidate's mutually nearest pairs at once, the
+  final polish of the best candidates before the last ranking.
 """
 
 from __future__ import annotations
@@ -76,7 +91,7 @@ from scipy.spatial.transform import Rotation
 
 from agents.skills.evopose_problem import nearest_distances, project, rotation_matrices, wrap_angles
 
-__all__ = ["cover_candidates", "distinct", "refine_batch", "so3_cover"]
+__all__ = ["cover_candidates", "distinct", "polish_batch", "refine_batch", "so3_cover"]
 
 _PHI = np.sqrt(2.0)
 _PSI = 1.533751168755204288118041
@@ -144,10 +159,13 @@ ICP_DECAY = 0.6
 
 def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS,
                      starts: str = "bc", inplane: bool = False,
-                     perspective: bool = False, zrange=None) -> tuple[np.ndarray, int]:
+                     perspective: bool = True) -> tuple[np.ndarray, int]:
     """Chromosomes (S n_rot, 6) — each cover rotation with the translation fitted from each of
     the S = ``len(starts)`` starts of :func:`_initial_scales`, start by start — and the
-    evaluations spent (``S n_rot iters``)."""
+    evaluations spent (``S n_rot iters``). ``perspective``: each ICP step fits the full
+    perspective projection at the current centre and scale (else weak perspective);
+    ``inplane``: it also fits a rotation about the optical axis (2-D Procrustes), which is
+    applied to the returned rotation."""
     if not starts or set(starts) - set("abc") or len(set(starts)) != len(starts):
         raise ValueError(f"starts must be distinct letters of 'abc', got {starts!r}")
     Rm0 = so3_cover(n_rot)
@@ -160,9 +178,6 @@ def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS,
         Yz = np.concatenate([np.einsum("nj,mj->nm", Rm0[:, 2], model)] * len(starts))
     c = starts[:, :, :2].reshape(-1, 2)
     s = starts[:, :, 2].reshape(-1)
-    if zrange is not None:  # the scale f / Tz kept within the search box's depths
-        s_lo, s_hi = f / zrange[1], f / zrange[0]
-        s = np.clip(s, s_lo, s_hi)
     n_rot2 = len(Rm)
     n = len(image)
     for it in range(iters):
@@ -201,8 +216,6 @@ def cover_candidates(model, image, K, n_rot: int, iters: int = ICP_ITERS,
             Yxy = np.einsum("nij,nmj->nmi", Rz[:, :2, :2], Yxy)
             Y = Yxy if not perspective else Y
             ym = np.einsum("nij,nj->ni", Rz[:, :2, :2], ym)
-        if zrange is not None:
-            s_new = np.clip(s_new, s_lo, s_hi)
         s = np.where(ok, s_new, s)
         c = np.where(ok[:, None], pm - s[:, None] * ym, c)
     z = f / s
@@ -288,5 +301,73 @@ def refine_batch(X, model, image, K, taus, lam0: float = 1e-3) -> tuple[np.ndarr
             todo &= ~ok
             if not todo.any():
                 break
+    X[:, 3:] = wrap_angles(X[:, 3:])
+    return X, ev
+
+
+def polish_batch(X, model, image, K, radius: float, steps: int = 5,
+                 lam0: float = 1e-3) -> tuple[np.ndarray, int]:
+    """Levenberg-Marquardt on every row of ``X`` (k, 6) at once on its mutually nearest
+    image/model pairs within ``radius`` px (fixed at the start, as the final polish of
+    :func:`agents.skills.evopose.finish_pose` does): least squares, ``steps`` steps; returns the
+    polished rows and the evaluations (7 a row and step for the Jacobian, one per damped try)."""
+    X = np.array(X, dtype=float, copy=True)
+    k, P = len(X), len(image)
+    uv, front = project(X, model, K)
+    d = np.linalg.norm(image[None, :, None] - uv[:, None], axis=-1)
+    d = np.where(front[:, None, :], d, np.inf)
+    j = d.argmin(2)  # (k, P)
+    i_of_j = d.argmin(1)
+    dij = np.take_along_axis(d, j[..., None], 2)[..., 0]
+    w = ((np.take_along_axis(i_of_j, j, 1) == np.arange(P)[None]) & (dij < radius)).astype(float)
+    w[w.sum(1) < 4] = 0.0  # fewer than 4 pairs: left as it is
+    w2 = np.repeat(w, 2, axis=1)
+    tgt = np.broadcast_to(image, (k, P, 2))
+
+    def resid(Xx):
+        u, fr = project(Xx, model, K)
+        u = np.where(fr[..., None], u, 1e6)
+        return (tgt - np.take_along_axis(u, j[..., None], 1)).reshape(k, -1)
+
+    def cost(Xx):
+        r = resid(Xx)
+        return (w2 * r * r).sum(1)
+
+    lam = np.full(k, lam0)
+    ev = 0
+    live = w.sum(1) > 0
+    for _ in range(steps):
+        if not live.any():
+            break
+        r0 = resid(X)
+        eps = np.column_stack([np.repeat(1e-6 * np.abs(X[:, 2:3]) + 1e-9, 3, 1), np.full((k, 3), 1e-7)])
+        J = np.empty((k, r0.shape[1], 6))
+        for g in range(6):
+            Xe = X.copy()
+            Xe[:, g] += eps[:, g]
+            J[..., g] = -(resid(Xe) - r0) / eps[:, g, None]
+        ev += 7 * int(live.sum())
+        r0 = np.where(np.isfinite(r0), r0, 0.0)
+        J = np.where(np.isfinite(J), J, 0.0)
+        A = np.einsum("kni,kn,knj->kij", J, w2, J)
+        grad = np.einsum("kni,kn,kn->ki", J, w2, r0)
+        c0 = (w2 * r0 * r0).sum(1)
+        diag = np.maximum(np.diagonal(A, 0, 1, 2), 1e-9)
+        ridge = (1e-9 * np.trace(A, axis1=1, axis2=2) + 1e-12)[:, None, None] * np.eye(6)
+        todo = live.copy()
+        for _ in range(4):
+            Ad = A + lam[:, None, None] * (np.eye(6) * diag[:, None, :]) + ridge
+            delta = np.linalg.solve(Ad, grad[..., None])[..., 0]
+            Xn = X + delta
+            Xn[:, 2] = np.maximum(Xn[:, 2], 1e-2)
+            c1 = cost(Xn)
+            ev += int(todo.sum())
+            ok = todo & (c1 < c0) & np.all(np.isfinite(Xn), axis=1)
+            X[ok] = Xn[ok]
+            lam = np.clip(np.where(ok, lam * 0.3, np.where(todo, lam * 10.0, lam)), 1e-9, 1e7)
+            todo &= ~ok
+            if not todo.any():
+                break
+        live &= ~todo  # rows whose step failed at every damping have converged
     X[:, 3:] = wrap_angles(X[:, 3:])
     return X, ev

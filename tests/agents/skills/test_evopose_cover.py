@@ -103,3 +103,62 @@ def test_dense_start_and_bad_starts():
         cover_candidates(cube(1.0).points, sc.image_points, K, 100, starts="ad")
     with pytest.raises(ValueError, match="cover_starts"):
         EvoPoseConfig(cover_starts="aa")
+
+
+def _tilted_bar_scene():
+    # the bar off the optical axis and tilted in depth (pose_grid seed 0's scene 97 without
+    # its noise): weak perspective puts it ~20 % too near even at the true rotation
+    from agents.skills.evopose_scenes import bar
+
+    K = make_intrinsics(800.0, 320.0, 240.0)
+    R = rotation_matrices([[0.4773, -0.9588, -2.3912]])[0]
+    t = np.array([0.1566, 0.177, 1.2308])
+    sc = synthesize_image(bar(), R, t, K, np.random.default_rng(0))
+    return K, R, t, sc, bar().points
+
+
+def test_perspective_icp_finds_the_depth_at_the_true_rotation(monkeypatch):
+    import agents.skills.evopose_cover as C
+
+    K, R, t, sc, model = _tilted_bar_scene()
+    monkeypatch.setattr(C, "so3_cover", lambda n: R[None])
+    err = {}
+    for persp in (False, True):
+        X, _ = C.cover_candidates(model, sc.image_points, K, 1, 10, "b", perspective=persp)
+        err[persp] = float(np.linalg.norm(X[0, :3] - t) / np.linalg.norm(t))
+    assert err[True] < 0.01 < 0.05 < err[False]
+
+
+def test_inplane_icp_keeps_proper_rotations():
+    from agents.skills.evopose_cover import cover_candidates
+
+    K, R, t, sc, model = _tilted_bar_scene()
+    X, ev = cover_candidates(model, sc.image_points, K, 50, starts="bc", inplane=True)
+    Rs = rotation_matrices(X[:, 3:])
+    np.testing.assert_allclose(np.linalg.det(Rs), 1.0, atol=1e-9)
+    assert X.shape == (100, 6) and np.all(np.isfinite(X))
+
+
+def test_polish_batch_reaches_the_truth_from_nearby_poses():
+    from agents.skills.evopose_cover import polish_batch
+    from agents.skills.evopose_problem import mutual_fitness
+
+    K, R, t, sc, model = _tilted_bar_scene()
+    truth = chromosome_from_pose(R, t)
+    X = truth + np.array([[0.002, -0.001, 0.01, 0.01, -0.01, 0.005], [0, 0, 0, 0, 0, 0]])
+    Xp, ev = polish_batch(X, model, sc.image_points, K, 3.0, 5)
+    assert 0 < ev <= 2 * 5 * 11
+    np.testing.assert_allclose(Xp, np.broadcast_to(truth, Xp.shape), atol=1e-5)
+    f = mutual_fitness(np.vstack([X[:1], Xp[:1]]), model, sc.image_points, K, 6.0, squared=True)
+    assert f[1] < f[0]
+
+
+def test_new_stage_settings_are_checked():
+    import pytest
+
+    with pytest.raises(ValueError, match="cover_score"):
+        EvoPoseConfig(cover_score="eq11")
+    with pytest.raises(ValueError, match="final_polish"):
+        EvoPoseConfig(final_polish=-1)
+    with pytest.raises(ValueError, match="final_polish"):
+        EvoPoseConfig(final_polish_steps=0)
