@@ -132,6 +132,16 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
   clusters (32 by votes, 32 by pre-screen, instead of 24) cost +22 % CPU time per benchmark
   scene and +8 % per dense scene (old and new settings alternating per scene in one process,
   on a loaded 2-core machine).
+* third pass (benchmark scenes, 2-core AMD EPYC VM, idle; the poses bit-identical): the
+  returned clusters' means in one batch (the per-cluster ``Rotation.from_matrix`` and ``eigh``
+  were 10-20 % of a match); ``_verify`` scores a whole batch of poses in one KD-tree query per
+  term (100 calls a match before); the ray test only for the points whose answer is used
+  (unsupported points in verification, points with a correspondence in ICP); KD-tree queries
+  with ``workers`` threads and the voting blocks on a thread pool (numpy releases the GIL in
+  their array operations; each block writes its own slice). Median wall time per benchmark
+  scene 1.04-1.09 s -> 0.60-0.79 s, dense 1.7-1.8 s -> 1.2-1.5 s (three runs each,
+  alternating); the CPU time hardly changed. Left: ~0.5 million KD-tree query points per
+  benchmark scene at ~1 us (half the time, half of them the occlusion ray test) and voting.
 """
 
 from __future__ import annotations
@@ -266,6 +276,8 @@ class PPFMatcher:
 
     ``sampling_step`` and ``distance_step`` are fractions of the model diameter (bounding-box
     diagonal), as in OpenCV's ``PPF3DDetector``; ``angle_bins`` is ``n_angle`` of §4.3.
+    ``workers``: threads for the KD-tree queries and the voting blocks (-1: every core; the
+    poses do not depend on it).
     """
 
     def __init__(self, sampling_step: float = 0.05, distance_step: float = 0.05,
