@@ -46,7 +46,7 @@ from typing import Any, Mapping
 
 from agents.robot import Robot
 from agents.skill_registry import SKILLS, SkillFigure, resolve_figure, skill_spec
-from common.checks import point2, positive
+from common.checks import nonempty_text, point2, positive
 
 __all__ = ["Locomotion", "Sensing", "Capabilities", "capabilities_from_config", "TERRAINS", "terrain_skill"]
 
@@ -157,8 +157,7 @@ class Capabilities:
     origin: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"robot name must be a non-empty string, got {self.name!r}")
+        nonempty_text("robot name", self.name)
         if not isinstance(self.locomotion, Locomotion) or not isinstance(self.sensing, Sensing):
             raise TypeError(f"robot {self.name!r}: locomotion/sensing must be Locomotion/Sensing values")
         object.__setattr__(self, "payload_kg", positive(f"robot {self.name!r} payload_kg", self.payload_kg,

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.skill_registry import SkillFigure
-from common.checks import number, point2, positive
+from common.checks import nonempty_text, number, point2, positive
 
 __all__ = ["Robot"]
 
@@ -85,8 +85,7 @@ class Robot:
     rough_speed: float | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"robot name must be a non-empty string, got {self.name!r}")
+        nonempty_text("robot name", self.name)
         who = f"robot {self.name!r}"
         object.__setattr__(self, "position", point2(f"{who} position", self.position))
         for f, inf in (("speed", False), ("sensor_width", False), ("battery", True), ("power", False),

@@ -40,6 +40,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from common.checks import nonempty_text
+
 __all__ = ["MissingRunError", "SkillFigure", "SkillSpec", "SKILLS", "register_skill", "skill_spec", "figure_from_summary",
            "figure_from_run", "load_figures_file", "bundled_figures", "BUNDLED_FIGURES", "resolve_figure"]
 
@@ -73,8 +75,7 @@ class SkillFigure:
     ci95: tuple[float, float] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"skill name must be a non-empty string, got {self.name!r}")
+        nonempty_text("skill name", self.name)
         object.__setattr__(self, "name", self.name.lower())
         for what in ("success_rate", "time_per_use_s"):
             v = getattr(self, what)

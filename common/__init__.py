@@ -5,8 +5,8 @@
 (``tests/test_import_direction.py``). Keep it to small, dependency-light functions.
 """
 
-from common.checks import (NotANumber, bool_for_number, finite, finite_rows, no_bool_numbers, number, point2,
-                           positive)
+from common.checks import (NotANumber, bool_for_number, finite, finite_rows, no_bool_numbers, nonempty_text, number,
+                           point2, positive)
 
 __all__ = ["NotANumber", "number", "finite", "positive", "point2", "finite_rows", "bool_for_number",
-           "no_bool_numbers"]
+           "no_bool_numbers", "nonempty_text"]

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["NotANumber", "number", "finite", "positive", "point2", "finite_rows", "bool_for_number",
-           "no_bool_numbers"]
+           "no_bool_numbers", "nonempty_text"]
 
 
 class NotANumber(TypeError, ValueError):
@@ -68,6 +68,13 @@ def positive(name: str, value: Any, *, zero: bool = False, inf: bool = False, un
         raise ValueError(f"{name} must be {sign} {'number (or inf)' if inf else 'finite number'}"
                          f"{_unit(unit)}, got {value!r}")
     return f
+
+
+def nonempty_text(name: str, value: Any) -> str:
+    """``value`` if it is a non-empty string (a robot's or a skill's name)."""
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"{name} must be a non-empty string, got {value!r}")
+    return value
 
 
 def point2(name: str, value: Any) -> tuple[float, float]:

@@ -248,6 +248,20 @@ def _cost(X, model, image, K, tau):
     return (np.minimum(a, tau) ** 2).sum(1) + (np.minimum(b, tau) ** 2).sum(1)
 
 
+
+def _forward_jacobian(resid, X: np.ndarray, r0: np.ndarray, rel: float, step: float) -> np.ndarray:
+    """Forward-difference Jacobian ``(k, n, 6)`` of the batched residual ``resid`` at the poses
+    ``X`` ``(k, 6)``, whose residual is ``r0``: steps of ``rel * |X[:, 2]| + 1e-9`` for the first
+    three genes (scaled by the depth) and ``step`` for the last three."""
+    k = len(X)
+    eps = np.column_stack([np.repeat(rel * np.abs(X[:, 2:3]) + 1e-9, 3, 1), np.full((k, 3), step)])
+    J = np.empty((k, r0.shape[1], 6))
+    for g in range(6):
+        Xe = X.copy()
+        Xe[:, g] += eps[:, g]
+        J[..., g] = -(resid(Xe) - r0) / eps[:, g, None]
+    return J
+
 def refine_batch(X, model, image, K, taus, lam0: float = 1e-3) -> tuple[np.ndarray, int]:
     """Levenberg-Marquardt on every row of ``X`` (k, 6) at once, one step per threshold in
     ``taus`` (px, pairs re-matched each step); returns the refined rows and the evaluations."""
@@ -273,12 +287,7 @@ def refine_batch(X, model, image, K, taus, lam0: float = 1e-3) -> tuple[np.ndarr
             return (tgt - np.take_along_axis(u, idx[..., None], 1)).reshape(k, -1)
 
         r0 = resid(X)
-        eps = np.column_stack([np.repeat(1e-4 * np.abs(X[:, 2:3]) + 1e-9, 3, 1), np.full((k, 3), 1e-5)])
-        J = np.empty((k, r0.shape[1], 6))
-        for g in range(6):
-            Xe = X.copy()
-            Xe[:, g] += eps[:, g]
-            J[..., g] = -(resid(Xe) - r0) / eps[:, g, None]
+        J = _forward_jacobian(resid, X, r0, 1e-4, 1e-5)
         ev += 7 * k
         A = np.einsum("kni,kn,knj->kij", J, w, J)
         grad = np.einsum("kni,kn,kn->ki", J, w, r0)
@@ -340,12 +349,7 @@ def polish_batch(X, model, image, K, radius: float, steps: int = 5,
         if not live.any():
             break
         r0 = resid(X)
-        eps = np.column_stack([np.repeat(1e-6 * np.abs(X[:, 2:3]) + 1e-9, 3, 1), np.full((k, 3), 1e-7)])
-        J = np.empty((k, r0.shape[1], 6))
-        for g in range(6):
-            Xe = X.copy()
-            Xe[:, g] += eps[:, g]
-            J[..., g] = -(resid(Xe) - r0) / eps[:, g, None]
+        J = _forward_jacobian(resid, X, r0, 1e-6, 1e-7)
         ev += 7 * int(live.sum())
         r0 = np.where(np.isfinite(r0), r0, 0.0)
         J = np.where(np.isfinite(J), J, 0.0)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from common.checks import point2, positive
+from common.checks import nonempty_text, point2, positive
 
 __all__ = ["RobotSpec", "ROBOT_TYPES", "make_robot", "G", "CRR", "ROUGH_FACTOR"]
 
@@ -72,8 +72,7 @@ class RobotSpec:
     rough_speed: float | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"robot name must be a non-empty string, got {self.name!r}")
+        nonempty_text("robot name", self.name)
         who = f"robot {self.name!r}"
         object.__setattr__(self, "position", point2(f"{who} position", self.position))
         object.__setattr__(self, "heading", float(self.heading))

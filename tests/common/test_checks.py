@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from common.checks import NotANumber, bool_for_number, finite, finite_rows, number, point2, positive
+from common.checks import NotANumber, bool_for_number, finite, finite_rows, nonempty_text, number, point2, positive
 
 
 def test_positive_accepts_and_converts():
@@ -64,3 +64,10 @@ def test_bool_for_number():
     assert bool_for_number(list[float], [1.0, True]) and bool_for_number(float | None, False)
     assert not bool_for_number(bool | None, True) and not bool_for_number(str, True)
     assert bool_for_number(dict[str, int], {"a": True})
+
+
+def test_nonempty_text():
+    assert nonempty_text("robot name", "a") == "a"
+    for bad in ("", None, 3, b"a"):
+        with pytest.raises(ValueError, match=r"robot name must be a non-empty string, got"):
+            nonempty_text("robot name", bad)
