@@ -262,6 +262,33 @@ def _forward_jacobian(resid, X: np.ndarray, r0: np.ndarray, rel: float, step: fl
         J[..., g] = -(resid(Xe) - r0) / eps[:, g, None]
     return J
 
+def _damped_steps(X: np.ndarray, A: np.ndarray, grad: np.ndarray, lam: np.ndarray,
+                  todo: np.ndarray, c0: np.ndarray, cost, lam_min: float
+                  ) -> tuple[np.ndarray, np.ndarray, int]:
+    """One Levenberg-Marquardt step for the rows ``todo`` of the batch ``X`` ``(k, 6)`` (changed
+    in place), with normal matrices ``A`` and gradients ``grad``: up to four tries, raising the
+    damping ``lam`` of the rows whose step did not lower ``cost`` below ``c0`` (×10) and lowering
+    it where it did (×0.3), clipped to ``[lam_min, 1e7]``. Returns ``(lam, rows still not
+    improved, cost evaluations)``."""
+    diag = np.maximum(np.diagonal(A, 0, 1, 2), 1e-9)
+    ridge = (1e-9 * np.trace(A, axis1=1, axis2=2) + 1e-12)[:, None, None] * np.eye(6)
+    ev = 0
+    for _ in range(4):
+        Ad = A + lam[:, None, None] * (np.eye(6) * diag[:, None, :]) + ridge
+        delta = np.linalg.solve(Ad, grad[..., None])[..., 0]
+        Xn = X + delta
+        Xn[:, 2] = np.maximum(Xn[:, 2], 1e-2)
+        c1 = cost(Xn)
+        ev += int(todo.sum())
+        ok = todo & (c1 < c0) & np.all(np.isfinite(Xn), axis=1)
+        X[ok] = Xn[ok]
+        lam = np.clip(np.where(ok, lam * 0.3, np.where(todo, lam * 10.0, lam)), lam_min, 1e7)
+        todo &= ~ok
+        if not todo.any():
+            break
+    return lam, todo, ev
+
+
 def refine_batch(X, model, image, K, taus, lam0: float = 1e-3) -> tuple[np.ndarray, int]:
     """Levenberg-Marquardt on every row of ``X`` (k, 6) at once, one step per threshold in
     ``taus`` (px, pairs re-matched each step); returns the refined rows and the evaluations."""
@@ -294,22 +321,9 @@ def refine_batch(X, model, image, K, taus, lam0: float = 1e-3) -> tuple[np.ndarr
         bad = ~np.all(np.isfinite(A), axis=(1, 2)) | ~np.all(np.isfinite(grad), axis=1)
         A[bad], grad[bad] = np.eye(6), 0.0
         c0 = _cost(X, model, image, K, tau)
-        diag = np.maximum(np.diagonal(A, 0, 1, 2), 1e-9)
-        ridge = (1e-9 * np.trace(A, axis1=1, axis2=2) + 1e-12)[:, None, None] * np.eye(6)
-        todo = np.ones(k, dtype=bool)
-        for _ in range(4):  # raise the damping of the rows whose step did not lower the cost
-            Ad = A + lam[:, None, None] * (np.eye(6) * diag[:, None, :]) + ridge
-            delta = np.linalg.solve(Ad, grad[..., None])[..., 0]
-            Xn = X + delta
-            Xn[:, 2] = np.maximum(Xn[:, 2], 1e-2)
-            c1 = _cost(Xn, model, image, K, tau)
-            ev += int(todo.sum())
-            ok = todo & (c1 < c0) & np.all(np.isfinite(Xn), axis=1)
-            X[ok] = Xn[ok]
-            lam = np.clip(np.where(ok, lam * 0.3, np.where(todo, lam * 10.0, lam)), 1e-7, 1e7)
-            todo &= ~ok
-            if not todo.any():
-                break
+        lam, _, n = _damped_steps(X, A, grad, lam, np.ones(k, dtype=bool), c0,
+                                  lambda Xn, tau=tau: _cost(Xn, model, image, K, tau), 1e-7)
+        ev += n
     X[:, 3:] = wrap_angles(X[:, 3:])
     return X, ev
 
@@ -356,22 +370,8 @@ def polish_batch(X, model, image, K, radius: float, steps: int = 5,
         A = np.einsum("kni,kn,knj->kij", J, w2, J)
         grad = np.einsum("kni,kn,kn->ki", J, w2, r0)
         c0 = (w2 * r0 * r0).sum(1)
-        diag = np.maximum(np.diagonal(A, 0, 1, 2), 1e-9)
-        ridge = (1e-9 * np.trace(A, axis1=1, axis2=2) + 1e-12)[:, None, None] * np.eye(6)
-        todo = live.copy()
-        for _ in range(4):
-            Ad = A + lam[:, None, None] * (np.eye(6) * diag[:, None, :]) + ridge
-            delta = np.linalg.solve(Ad, grad[..., None])[..., 0]
-            Xn = X + delta
-            Xn[:, 2] = np.maximum(Xn[:, 2], 1e-2)
-            c1 = cost(Xn)
-            ev += int(todo.sum())
-            ok = todo & (c1 < c0) & np.all(np.isfinite(Xn), axis=1)
-            X[ok] = Xn[ok]
-            lam = np.clip(np.where(ok, lam * 0.3, np.where(todo, lam * 10.0, lam)), 1e-9, 1e7)
-            todo &= ~ok
-            if not todo.any():
-                break
+        lam, todo, n = _damped_steps(X, A, grad, lam, live.copy(), c0, cost, 1e-9)
+        ev += n
         live &= ~todo  # rows whose step failed at every damping have converged
     X[:, 3:] = wrap_angles(X[:, 3:])
     return X, ev
