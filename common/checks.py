@@ -1,7 +1,7 @@
 """One validator per kind of value: numbers, positive numbers, 2-D points, rows of numbers.
 
-Every library record (``agents.Robot``, ``agents.Capabilities``, ``envs.task_world.RobotSpec``,
-``modules.RoughTerrain``, the negotiation tasks ...) checks its arguments with these functions,
+Every library record (``agents.Robot`` and its builder ``agents.capabilities``,
+``envs.task_world.RobotSpec``, ``modules.RoughTerrain``, the negotiation tasks ...) checks its arguments with these functions,
 so that one value is checked one way and its error reads the same everywhere: the argument's
 name, the value given and what is allowed, e.g. ``robot 'a' speed must be a positive finite
 number, got -1.0``.

@@ -1,9 +1,9 @@
-"""An evolved robot joins a team: a modular body's measured gait as a capabilities record.
+"""An evolved robot joins a team: a modular body's measured gait as its negotiation record.
 
 :func:`walker_capabilities` measures a genome's gait with :func:`modules.gait.measure_gait`
 on flat ground and, when its terrain names ``"rough"``, on the heightfield (pooled over
-:data:`modules.gait.ROUGH_SEEDS`), and returns an :class:`agents.Capabilities` whose locomotion
-is *measured*: ``speed`` (m/s) and ``energy_per_m`` (J/m), ``rough_speed`` and
+:data:`modules.gait.ROUGH_SEEDS`), and returns an :class:`agents.Robot` (built by
+:func:`agents.capabilities.robot_from_capabilities`) whose locomotion is *measured*: ``speed`` (m/s) and ``energy_per_m`` (J/m), ``rough_speed`` and
 ``rough_energy_per_m``. ``agents`` never sees the genome: the record is plain numbers (plus
 its origin for reports). The record's other capabilities (sensing, payload, battery, cost)
 come from the arguments.
@@ -24,7 +24,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 
-from agents.capabilities import Capabilities, Locomotion, Sensing
+from agents.capabilities import robot_from_capabilities
+from agents.robot import Robot
 from modules.gait import ROUGH_SEEDS, measure_gait
 from modules.genome import Genome
 
@@ -35,7 +36,7 @@ def walker_capabilities(name: str, position, genome: Genome, origin: Mapping[str
                         terrain: Iterable[str] = ("flat", "rough"), sensor_range: float = 2.0,
                         footprint: float = 0.5, payload: float = 1.0, battery: float = math.inf,
                         cost_per_s: float = 1.0, seconds: float = 3.0, control_hz: float = 60.0,
-                        settle: float = 0.5, rough_seeds: tuple[int, ...] = ROUGH_SEEDS) -> Capabilities:
+                        settle: float = 0.5, rough_seeds: tuple[int, ...] = ROUGH_SEEDS) -> Robot:
     """The capabilities record of robot ``name`` at ``position`` (m) with body and brain
     ``genome``: speed and energy per metre measured from its own gait (``seconds`` of rollout at
     ``control_hz``, measured after ``settle`` s) on flat ground and, when ``terrain`` names
@@ -59,8 +60,7 @@ def walker_capabilities(name: str, position, genome: Genome, origin: Mapping[str
         else:                          # measured: it does not make headway on rough ground
             kinds.discard("rough")
             origin["rough"] = "no forward progress on the heightfield: cannot cross rough terrain"
-    return Capabilities(name=name, position=tuple(position),
-                        locomotion=Locomotion(gait["speed"], gait["energy_per_m"], frozenset(kinds),
-                                              rough_speed=rough_speed, rough_energy_per_m=rough_epm),
-                        sensing=Sensing(sensor_range, footprint), payload_kg=payload, battery_j=battery,
-                        cost_per_s=cost_per_s, origin=tuple(origin.items()))
+    return robot_from_capabilities(name, tuple(position), gait["speed"], gait["energy_per_m"], terrain=kinds,
+                                   rough_speed=rough_speed, rough_energy_per_m=rough_epm,
+                                   sensor_range=sensor_range, footprint=footprint, payload=payload,
+                                   battery=battery, cost_per_s=cost_per_s, origin=origin)

@@ -4,7 +4,7 @@
 or ``ecosystem`` run, picked by individual id — and :func:`evolved_capabilities` takes that
 genome (or a genome JSON file) to :func:`ecosystem.walker_capabilities`, which measures its
 gait on flat and rough ground (:func:`modules.gait.measure_gait`; the energy model and the
-terrain are described there) and returns the :class:`agents.Capabilities` record. This module
+terrain are described there) and returns the robot's :class:`agents.Robot` record. This module
 only reads run logs; the simulation and the conversion live in the library.
 
 Individual ids:
@@ -24,7 +24,7 @@ import math
 import tomllib
 from pathlib import Path
 
-from agents.capabilities import Capabilities
+from agents.robot import Robot
 from agents.skill_registry import MissingRunError
 from ecosystem.capabilities import walker_capabilities
 from modules.gait import ROUGH_SEEDS
@@ -116,7 +116,7 @@ def evolved_capabilities(name: str, position, *, run: str | Path | None = None, 
                          genome: str | Path | None = None, terrain=("flat", "rough"), sensor_range: float = 2.0,
                          footprint: float = 0.5, payload: float = 1.0, battery: float = math.inf,
                          cost_per_s: float = 1.0, seconds: float = 3.0, control_hz: float = 60.0,
-                         settle: float = 0.5, rough_seeds: tuple[int, ...] = ROUGH_SEEDS) -> Capabilities:
+                         settle: float = 0.5, rough_seeds: tuple[int, ...] = ROUGH_SEEDS) -> Robot:
     """The capabilities record of an evolved robot (``run`` + ``individual``, or a ``genome``
     JSON file), with speed and energy per metre measured from its own gait on flat ground and,
     when ``terrain`` names ``"rough"``, on the heightfield (pooled over ``rough_seeds``; see

@@ -16,9 +16,9 @@ Frames and units (SI: m, s, rad; angles named ``_deg`` are degrees):
   step.
 - **Target attitude** (:class:`TumblingBody`): torque-free rigid body; Euler's equations
   ``J w' = -w x (J w)`` in the body frame (RK4) and ``R' = R [w]x`` (integrated with the
-  exact exponential of each RK4-averaged rate, by Rodrigues' formula: see :func:`_rodrigues`
-  for why this one is not ``scipy.spatial.transform.Rotation``). ``R`` maps body to LVLH.
-  The other rotation vectors here (filters, slews, great circles) go through ``Rotation``.
+  exact exponential of each RK4-averaged rate, ``Rotation.from_rotvec``). ``R`` maps body to
+  LVLH. Every rotation vector here (attitude, filters, slews, great circles) goes through
+  ``scipy.spatial.transform.Rotation``.
 - **Camera** on the chaser (:func:`camera_rotation`, :func:`render_corners`), boresight slewed
   onto the target's bearing by a coarse bearing sensor (angles only: no range, no attitude;
   the chaser's own attitude is known from star trackers); ``K`` pinhole (px), 1 frame a step.
@@ -96,21 +96,6 @@ def cw_accel(r, v, n: float) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------ target
-def _rodrigues(phi) -> np.ndarray:
-    """``exp([phi]x)`` by Rodrigues' formula ``I + sin(th) K + (1 - cos(th)) K^2`` (``K`` the
-    skew matrix of ``phi / th``; ``I + [phi]x`` below 1e-12 rad). It agrees with
-    ``Rotation.from_rotvec(phi).as_matrix()`` to rounding (1e-16), but not to the last bit, and
-    the pose search amplifies a last-bit change of the true attitude into the 7th digit of its
-    errors, so the target's integration keeps this formula to keep the recorded missions as
-    they were; everything else here uses ``Rotation``."""
-    th = float(np.linalg.norm(phi))
-    k = np.asarray(phi, dtype=float) / (th if th >= 1e-12 else 1.0)
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    if th < 1e-12:
-        return np.eye(3) + K
-    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
-
-
 class TumblingBody:
     """Torque-free rigid body: inertia ``J`` (3,) principal moments (kg m^2), body rate ``w``
     (rad/s), attitude ``R`` (body -> LVLH)."""
@@ -127,14 +112,14 @@ class TumblingBody:
 
     def step(self, dt: float) -> None:
         """Advance ``dt`` s: RK4 on Euler's equations, then ``R <- R exp([w_mean dt]x)``
-        (:func:`_rodrigues`) with ``w_mean`` the mean of the rates at both ends."""
+        with ``w_mean`` the mean of the rates at both ends."""
         w = self.w
         k1 = self._wdot(w)
         k2 = self._wdot(w + 0.5 * dt * k1)
         k3 = self._wdot(w + 0.5 * dt * k2)
         k4 = self._wdot(w + dt * k3)
         w_new = w + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        self.R = self.R @ _rodrigues(0.5 * (w + w_new) * dt)
+        self.R = self.R @ Rotation.from_rotvec(0.5 * (w + w_new) * dt).as_matrix()
         u, _, vt = np.linalg.svd(self.R)  # keep R orthonormal
         self.R = u @ vt
         self.w = w_new

@@ -61,14 +61,13 @@ from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import MultiPoint, MultiPolygon, Polygon, box
 from shapely.ops import unary_union
 
-from agents import Robot
 from agents.utility import PartStats, evaluate_part
 from envs.task_world.cbba import DEFAULT_LAMBDA, DEFAULT_TAU_S, cbba, check_discount
 from envs.task_world.executors import GridPlanner
 from envs.task_world.mission_objects import polygons_of
 from negotiation import AreaTask, ForagingTask, centralized_plan, negotiate
 
-__all__ = ["Allocation", "TransportTask", "allocate", "METHODS", "to_agent_robot"]
+__all__ = ["Allocation", "TransportTask", "allocate", "METHODS"]
 
 #: sweep angles of area strips in a mission (rad): along the map's axes, the directions its
 #: walls, obstacles and coverage grid run; the negotiation and the centralized plan use the same
@@ -105,12 +104,6 @@ def _rings(geom) -> list:
 
 def _holes(geom) -> list:
     return [np.round(np.asarray(r.coords), 3).tolist() for g in polygons_of(geom) for r in g.interiors]
-
-
-def to_agent_robot(spec, position, battery: float) -> Robot:
-    """The negotiation layer's private record of a simulated robot: :meth:`envs.task_world.
-    RobotSpec.to_robot` at ``position`` with ``battery`` J left."""
-    return spec.to_robot(position, battery)
 
 
 class TransportTask(ForagingTask):
@@ -173,7 +166,7 @@ def allocate(method: str, work, specs, positions, batteries, planners: list[Grid
         check_discount(cbba_lambda, cbba_tau_s)
     disc = (cbba_lambda, cbba_tau_s)
     positions = np.asarray(positions, float)
-    robots = [to_agent_robot(s, p, b) for s, p, b in zip(specs, positions, batteries)]
+    robots = [s.to_robot(p, b) for s, p, b in zip(specs, positions, batteries)]
     names = [s.name for s in specs]
     if isinstance(work, str):
         return _allocate_objects(method, specs, robots, names, positions, planners, world_spec, rng,

@@ -33,6 +33,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from agents.capabilities import skill_blind
 from agents.utility import evaluate_part
 from envs.task_world.cbba import cbba
 
@@ -42,18 +43,19 @@ JOB_METHODS = ("negotiation", "auction", "cbba", "centralized")
 _EXHAUSTIVE = 4096
 
 
-def refusal(cap, job: dict, *, ignore_skills: bool = False) -> str | None:
-    """Why robot ``cap`` (an :class:`agents.capabilities.Capabilities`) cannot do ``job`` (a
-    :class:`negotiation.JobsTask` job) alone, None when it can; skills unchecked when ignored.
+def refusal(robot, job: dict, *, ignore_skills: bool = False) -> str | None:
+    """Why ``robot`` (an :class:`agents.Robot`) cannot do ``job`` (a :class:`negotiation.JobsTask`
+    job) alone, None when it can; skills unchecked when ignored.
 
     The reason is the negotiation's own: :attr:`agents.utility.Evaluation.reason` of the job
-    priced for ``cap.to_robot(ignore_skills=...)`` (rough terrain, footprint sensor, payload,
+    priced for ``robot`` (or :func:`agents.capabilities.skill_blind` of it; rough terrain, footprint sensor, payload,
     skill, then energy), so the allocation and this text cannot disagree."""
     from negotiation import JobsTask
     from negotiation.jobs import JOB_KEYS
 
     task = JobsTask([{k: v for k, v in job.items() if k in JOB_KEYS}])
-    ev = bundle_evaluation(task, cap.to_robot(ignore_skills=ignore_skills), np.ones((1, 1), bool), cap.position)
+    priced = skill_blind(robot) if ignore_skills else robot
+    ev = bundle_evaluation(task, priced, np.ones((1, 1), bool), robot.position)
     return ev.reason[0]
 
 

@@ -9,8 +9,8 @@ the pymunk world until every robot's queue is empty; jobs that failed or were sk
 re-allocated from where the robots stand when the round is over (``max_recoveries`` rounds), with
 the capabilities now known (a skill-blind allocation learns its robots' skills after round 0).
 
-Physical robots come from their capability records (:func:`robot_spec`): top speed and rough
-speed from the locomotion (a robot that cannot cross rough terrain has rough speed 0: its planner
+Physical robots come from the team's :class:`agents.Robot` records (:func:`robot_spec`): top
+speed and rough speed from the locomotion (a robot that cannot cross rough terrain has rough speed 0: its planner
 keeps it off), footprint sensor width, payload, radius; batteries are not modelled here (a
 robot's energy is reported, from its measured energy per metre on flat and rough ground times
 the distance it drove on each).
@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from shapely.geometry import box
 
+from agents.capabilities import skill_blind
 from envs.task_world.executors import GridPlanner
 from envs.task_world.job_allocation import allocate_jobs, refusal
 from envs.task_world.jobs import JobExecutor, JobSpec, SkillCall
@@ -37,16 +38,14 @@ ZONE_M = 1.5
 KIND_ORDER = ("survey", "inspect", "pick", "carry")
 
 
-def robot_spec(cap, *, radius: float = 0.35, comm_range: float = 50.0) -> RobotSpec:
-    """The physical robot of capabilities record ``cap`` (see the module docstring)."""
-    loc = cap.locomotion
-    rough = 0.0
-    if "rough" in loc.terrain:
-        rough = getattr(loc, "rough_speed", None) or loc.speed
-    return RobotSpec(name=cap.name, position=tuple(cap.position), speed=loc.speed, rough_speed=float(rough),
-                     radius=radius, sensor_range=cap.sensing.range_m,
-                     sensor_width=cap.sensing.footprint_m if cap.sensing.footprint_m > 0 else 0.05,
-                     payload=cap.payload_kg, battery=float("inf"), comm_range=comm_range, mass=10.0)
+def robot_spec(robot, *, radius: float = 0.35, comm_range: float = 50.0) -> RobotSpec:
+    """The physical body of team member ``robot`` (an :class:`agents.Robot`; see the module
+    docstring)."""
+    return RobotSpec(name=robot.name, position=tuple(robot.position), speed=robot.speed,
+                     rough_speed=float(robot.speed_on("rough") or 0.0), radius=radius,
+                     sensor_range=robot.sensor_range,
+                     sensor_width=robot.footprint_m if robot.has_footprint else 0.05,
+                     payload=robot.payload, battery=float("inf"), comm_range=comm_range, mass=10.0)
 
 
 def job_world(jobs: list[dict], *, width: float, height: float, obstacles=(), rough=(), cell: float = 0.5,
@@ -94,7 +93,7 @@ class JobMissionSetup:
     spec: MapSpec
     jobs: list[dict]
     job_specs: list[JobSpec]
-    team: list                      # agents.capabilities.Capabilities, in robot order
+    team: list                      # agents.Robot, in robot order
     robots: list[RobotSpec]
     phases: list[list[str]]
     max_time_s: float = 1800.0
@@ -149,7 +148,7 @@ def run_job_mission(setup: JobMissionSetup, method: str, seed: int, skill_calls:
         return refusal(caps[i], byname[job.name])
 
     def rate(i: int, skill: str) -> float:
-        f = caps[i].skill(skill)
+        f = caps[i].figure(skill)
         return 0.0 if f is None else f.success_rate
 
     ex = JobExecutor(world, team, setup.job_specs, can_do=can_do, skill_calls=skill_calls, rng=rng,
@@ -173,7 +172,7 @@ def run_job_mission(setup: JobMissionSetup, method: str, seed: int, skill_calls:
                 "done": sorted(k for k, v in ex.status.items() if v == "done")}
 
     while todo and rnd <= setup.max_recoveries and steps < max_steps:
-        view = [replace_position(c.to_robot(ignore_skills=ignore_skills and rnd == 0), world.pos[i])
+        view = [replace_position(skill_blind(c) if ignore_skills and rnd == 0 else c, world.pos[i])
                 for i, c in enumerate(caps)]
         jobs = [byname[n] for n in todo]
         plan, unas, info = allocate_jobs(method, jobs, setup.phases, view, world.pos.copy(), rng=rng,
@@ -210,10 +209,9 @@ def run_job_mission(setup: JobMissionSetup, method: str, seed: int, skill_calls:
     complete = all(ex.status.get(j["name"]) == "done" for j in setup.jobs)
     energy = {}
     for i, c in enumerate(caps):
-        loc = c.locomotion
-        e_rough = getattr(loc, "rough_energy_per_m", None) or loc.energy_per_m
+        e_rough = c.rough_energy_per_m or c.energy_per_m
         d_r = float(world.distance_rough[i])
-        energy[c.name] = float(loc.energy_per_m * (world.distance[i] - d_r) + e_rough * d_r)
+        energy[c.name] = float(c.energy_per_m * (world.distance[i] - d_r) + e_rough * d_r)
     stats = {k: {"calls": v["calls"], "successes": v["successes"], "time_s": round(v["time_s"], 6)}
              for k, v in ex.skill_stats.items()}
     return JobMissionResult(

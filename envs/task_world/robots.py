@@ -4,13 +4,13 @@ A :class:`RobotSpec` is the physical robot the 2-D world simulates (mass, radius
 turn rate, sensors, battery, payload). ``ROBOT_TYPES`` gives defaults per type; a config names
 a ``type`` and may override any field.
 
-Which record is which: a ``RobotSpec`` is the *body* (what the world simulates). The
-negotiation side never reads it: it reads :class:`agents.Robot`, the negotiation-side truth of a
-robot's capabilities, made from a body by :meth:`RobotSpec.to_robot` (the robot's current
-position and battery at each allocation). A team described by measured capabilities
-(:class:`agents.Capabilities`, the ``team_mission`` kind) goes the other way: its body comes
-from ``envs.task_world.job_mission.robot_spec`` and its negotiator's record from
-``Capabilities.to_robot``.
+Which record is which: a ``RobotSpec`` is the *body* (what the world simulates: mass, radius,
+rays, the power model below), not a negotiation record. The negotiation side never reads it:
+it reads :class:`agents.Robot`, the one negotiation-side record, made from a body by
+:meth:`RobotSpec.to_robot` (the robot's current position and battery at each allocation). A
+team described by measured capabilities (the ``team_mission`` kind) goes the other way: its
+members are ``agents.Robot`` records (:func:`agents.capabilities.robot_from_capabilities`)
+and their bodies come from ``envs.task_world.job_mission.robot_spec``.
 
 Energy model (the seed and issue only say "battery drained by motion and work"; chosen here):
 

@@ -52,7 +52,7 @@ def _vision_settings(fig) -> dict:
 
 def make_skill_calls(team, *, noise_px: float = 0.5, missing_rate: float = 0.1, false_positive_rate: float = 0.0,
                      camera_height: float = 0.6, depth_noise: bool = True) -> dict:
-    """Skill name -> call for a team of :class:`agents.capabilities.Capabilities` (robot order
+    """Skill name -> call for a team of :class:`agents.Robot` records (robot order
     = world order). See the module docstring."""
     from agents.skills.bin_scene import SHAPES
     from agents.skills.skill_use import BinPickUse, PoseUse, relative_pose
@@ -62,7 +62,7 @@ def make_skill_calls(team, *, noise_px: float = 0.5, missing_rate: float = 0.1, 
     picked: dict[str, int] = {}
 
     def pose_call(i: int, job: JobSpec, world, rng: np.random.Generator) -> SkillOutcome:
-        fig = team[i].skill("pose_estimation")
+        fig = team[i].figure("pose_estimation")
         if fig is None:
             return SkillOutcome(False, 0.0, "lacks pose_estimation")
         model = job.target.get("model", "cube")
@@ -77,7 +77,7 @@ def make_skill_calls(team, *, noise_px: float = 0.5, missing_rate: float = 0.1, 
         return SkillOutcome(a.ok, a.time_s, a.reason, dict(a.detail))
 
     def pick_call(i: int, job: JobSpec, world, rng: np.random.Generator) -> SkillOutcome:
-        fig = team[i].skill("bin_picking")
+        fig = team[i].figure("bin_picking")
         if fig is None:
             return SkillOutcome(False, 0.0, "lacks bin_picking")
         if i not in picks:

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from agents import Capabilities, Locomotion, Robot, Sensing, capabilities_from_config, evaluate_part
+from agents import (Robot, capabilities_from_config, capabilities_record, evaluate_part, robot_from_capabilities,
+                    skill_blind)
 from agents.skill_registry import (BUNDLED_FIGURES, SKILLS, MissingRunError, SkillFigure, SkillSpec,
                                    figure_from_run, figure_from_summary, load_figures_file, register_skill,
                                    resolve_figure, skill_spec)
@@ -57,7 +58,7 @@ def test_a_changed_measured_figure_changes_the_price(tmp_path):
         cap = capabilities_from_config(dict(name="a", position=[0, 0], speed=1.0, energy_per_m=10.0,
                                             skills=["pose_estimation"],
                                             skill_figures={"pose_estimation": {"run": dict(fig.source)["run"]}}))
-        times.append(_one_point_time(cap.to_robot(), task)[0])
+        times.append(_one_point_time(cap, task)[0])
     # 5 m of travel + 4 uses * 0.5 s / p: 7.5 s at p = 0.8, 10 s at p = 0.4
     assert times == pytest.approx([5 + 4 * 0.5 / 0.8, 5 + 4 * 0.5 / 0.4])
 
@@ -99,7 +100,7 @@ def test_bundled_figures_were_read_from_runs_of_each_skills_kind():
 def test_capabilities_from_config_takes_figures_from_the_bundled_file_not_the_config():
     cap = capabilities_from_config(dict(name="a", position=[0, 0], speed=1.0, energy_per_m=10.0,
                                         skills=["bin_picking"], skill_figures={"bin_picking": "coarse"}))
-    assert cap.skill("bin_picking") == load_figures_file(BUNDLED_FIGURES)["bin_picking"]["coarse"]
+    assert cap.figure("bin_picking") == load_figures_file(BUNDLED_FIGURES)["bin_picking"]["coarse"]
 
 
 # --- pricing: retries, refusals ----------------------------------------------------------------
@@ -132,27 +133,28 @@ def test_a_robot_without_the_needed_skill_refuses_the_part():
 
 
 def test_mapping_needs_a_footprint_and_rough_terrain_needs_a_walker():
-    arm = Capabilities("arm", (0, 0), Locomotion(0.3, 50.0), Sensing(2.0, 0.0), payload_kg=3.0)
-    walker = Capabilities("w", (0, 0), Locomotion(0.2, 20.0, frozenset({"flat", "rough"})), Sensing(2.0, 0.5))
+    arm = robot_from_capabilities("arm", (0, 0), 0.3, 50.0, sensor_range=2.0, footprint=0.0, payload=3.0)
+    walker = robot_from_capabilities("w", (0, 0), 0.2, 20.0, sensor_range=2.0, footprint=0.5,
+                                     terrain=("flat", "rough"))
     survey = JobsTask([dict(kind="survey", at=[2, 0], area_m2=10.0)])
     rough = JobsTask([dict(kind="carry", at=[2, 0], to=[0, 0], mass=0.5, terrain="rough")])
-    assert not _one_point_time(arm.to_robot(), survey)[1]
-    t, ok = _one_point_time(walker.to_robot(), survey)
+    assert not _one_point_time(arm, survey)[1]
+    t, ok = _one_point_time(walker, survey)
     assert ok and t == pytest.approx(2 / 0.2 + 10.0 / (0.2 * 0.5))
-    assert not _one_point_time(arm.to_robot(), rough)[1] and _one_point_time(walker.to_robot(), rough)[1]
+    assert not _one_point_time(arm, rough)[1] and _one_point_time(walker, rough)[1]
 
 
 def test_ignoring_skills_prices_every_skill_as_free_and_certain():
     cap = capabilities_from_config(dict(name="a", position=[0, 0], speed=1.0, energy_per_m=10.0))
     task = JobsTask([dict(kind="pick", at=[3, 4], uses=3)])
-    assert not _one_point_time(cap.to_robot(), task)[1]
-    t, ok = _one_point_time(cap.to_robot(ignore_skills=True), task)
+    assert not _one_point_time(cap, task)[1]
+    t, ok = _one_point_time(skill_blind(cap), task)
     assert ok and t == pytest.approx(5.0)
 
 
 def test_energy_per_metre_becomes_the_robots_power():
-    cap = Capabilities("a", (0, 0), Locomotion(0.5, 40.0))
-    r = cap.to_robot()
+    r = robot_from_capabilities("a", (0, 0), 0.5, 40.0)
+    assert r.power == pytest.approx(20.0) and r.energy_per_m == pytest.approx(40.0)
     ev = evaluate_part(r, TargetPointsTask([[6, 8]]).part_stats(np.array([[0.5]]), 1, 0, (0, 0)), None)
     assert float(ev.energy_j[0]) == pytest.approx(40.0 * 10.0)
 
@@ -160,8 +162,8 @@ def test_energy_per_metre_becomes_the_robots_power():
 # --- removing a skill moves the parts that need it -------------------------------------------
 def _inspectors(skills_a):
     fig = SkillFigure("pose_estimation", 0.5, 1.0, 10)
-    a = Capabilities("a", (0.0, 0.0), Locomotion(1.0, 10.0), skills=skills_a)
-    b = Capabilities("b", (20.0, 0.0), Locomotion(1.0, 10.0), skills=(fig,))
+    a = robot_from_capabilities("a", (0.0, 0.0), 1.0, 10.0, skills=skills_a)
+    b = robot_from_capabilities("b", (20.0, 0.0), 1.0, 10.0, skills=(fig,))
     return a, b
 
 
@@ -169,9 +171,9 @@ def test_removing_a_skill_moves_the_parts_that_need_it_to_another_robot():
     task = TargetPointsTask([[1, 0], [2, 0], [18, 0], [19, 0]], value_per_point=200.0, skill="pose_estimation",
                             uses_per_point=3)
     a, b = _inspectors((SkillFigure("pose_estimation", 0.5, 1.0, 10),))
-    res = negotiate(task, [a.to_robot(), b.to_robot()], rng=0)
+    res = negotiate(task, [a, b], rng=0)
     assert res.agreed and res.allocation["a"]            # with the skill, a takes the points near it
-    res2 = negotiate(task, [a.without_skill("pose_estimation").to_robot(), b.to_robot()], rng=0)
+    res2 = negotiate(task, [a.without_skill("pose_estimation"), b], rng=0)
     assert res2.agreed and res2.allocation["a"] == [] and res2.allocation["b"] == [0, 1, 2, 3]
 
 
@@ -186,7 +188,7 @@ def test_a_newly_registered_skill_is_priced_by_the_unchanged_tasks(tmp_path):
         cap = capabilities_from_config(dict(name="w", position=[0, 0], speed=1.0, energy_per_m=5.0,
                                             skills=["welding"], skill_figures={"welding": {"run": str(d)}}))
         task = JobsTask([dict(kind="inspect", skill="welding", at=[0, 3], uses=2)])
-        t, ok = _one_point_time(cap.to_robot(), task)
+        t, ok = _one_point_time(cap, task)
         assert ok and t == pytest.approx(3.0 + 2 * 4.0 / 0.5)
         assert spec.name in SKILLS
     finally:
@@ -209,18 +211,18 @@ def test_unknown_skill_names_give_clear_errors():
 
 def test_bad_capability_values_are_rejected():
     with pytest.raises(ValueError, match="speed"):
-        Locomotion(0.0, 1.0)
+        robot_from_capabilities("a", (0, 0), 0.0, 1.0)
     with pytest.raises(ValueError, match="unknown terrain 'lava'"):
-        Locomotion(1.0, 1.0, frozenset({"lava"}))
+        robot_from_capabilities("a", (0, 0), 1.0, 1.0, terrain=["lava"])
     with pytest.raises(ValueError, match="success_rate must be in"):
         SkillFigure("bin_picking", 1.5, 1.0)
     with pytest.raises(ValueError, match="unknown key"):
         capabilities_from_config(dict(name="a", position=[0, 0], speed=1.0, energy_per_m=1.0, colour="red"))
     with pytest.raises(ValueError, match="has no skill 'bin_picking'"):
-        Capabilities("a", (0, 0), Locomotion(1.0, 1.0)).without_skill("bin_picking")
+        robot_from_capabilities("a", (0, 0), 1.0, 1.0).without_skill("bin_picking")
     with pytest.raises(ValueError, match="unknown kind"):
         JobsTask([dict(kind="dance", at=[0, 0])])
-    assert math.isinf(Capabilities("a", (0, 0), Locomotion(1.0, 1.0)).payload_kg)
+    assert math.isinf(robot_from_capabilities("a", (0, 0), 1.0, 1.0).payload)
 
 
 def test_jobs_tour_goes_nearest_entry_first_and_adds_the_carry_round_trips():
@@ -240,8 +242,8 @@ def test_jobs_tour_goes_nearest_entry_first_and_adds_the_carry_round_trips():
 def test_an_area_task_gives_nothing_to_a_robot_without_a_footprint_sensor():
     from negotiation import AreaTask
     task = AreaTask([[0, 0], [10, 0], [10, 10], [0, 10]], value_per_m2=10.0)
-    arm = Capabilities("arm", (0.0, 0.0), Locomotion(0.5, 10.0), Sensing(2.0, 0.0)).to_robot()
-    cam = Capabilities("cam", (10.0, 10.0), Locomotion(1.0, 10.0), Sensing(2.0, 2.0)).to_robot()
+    arm = robot_from_capabilities("arm", (0.0, 0.0), 0.5, 10.0, sensor_range=2.0, footprint=0.0)
+    cam = robot_from_capabilities("cam", (10.0, 10.0), 1.0, 10.0, sensor_range=2.0, footprint=2.0)
     res = negotiate(task, [arm, cam], rng=0)
     assert res.agreed and res.dims["arm"] == pytest.approx(0.0, abs=1e-6)
     assert res.dims["cam"] == pytest.approx(100.0)
@@ -256,22 +258,57 @@ def _reason(robot, task, deadline_s=None):
 
 
 def test_the_reason_names_the_first_broken_limit():
-    arm = Capabilities("arm", (0, 0), Locomotion(0.3, 50.0), Sensing(2.0, 0.0), payload_kg=3.0)
-    wheel = Capabilities("w", (0, 0), Locomotion(1.0, 20.0), Sensing(2.0, 1.0), payload_kg=0.0)
+    arm = robot_from_capabilities("arm", (0, 0), 0.3, 50.0, sensor_range=2.0, footprint=0.0, payload=3.0)
+    wheel = robot_from_capabilities("w", (0, 0), 1.0, 20.0, sensor_range=2.0, footprint=1.0, payload=0.0)
     survey = JobsTask([dict(kind="survey", at=[2, 0], area_m2=10.0)])
     rough_survey = JobsTask([dict(kind="survey", at=[2, 0], area_m2=10.0, terrain="rough")])
     heavy = JobsTask([dict(kind="carry", at=[2, 0], to=[0, 0], mass=5.0)])
     pick = JobsTask([dict(kind="pick", at=[1, 1], uses=2)])
-    assert _reason(arm.to_robot(), survey) == "no footprint sensor"
-    assert _reason(arm.to_robot(), rough_survey) == "cannot cross rough terrain"     # terrain comes first
-    assert _reason(arm.to_robot(), heavy) == "payload 3 kg < 5 kg"
-    assert _reason(wheel.to_robot(), heavy) == "payload 0 kg < 5 kg"                 # not the 1e-9 stand-in
-    assert _reason(wheel.to_robot(), pick) == "lacks bin_picking"
+    assert _reason(arm, survey) == "no footprint sensor"
+    assert _reason(arm, rough_survey) == "cannot cross rough terrain"     # terrain comes first
+    assert _reason(arm, heavy) == "payload 3 kg < 5 kg"
+    assert _reason(wheel, heavy) == "payload 0 kg < 5 kg"                 # not the 1e-9 stand-in
+    assert _reason(wheel, pick) == "lacks bin_picking"
     never = Robot("b", (0, 0), speed=1.0, figures=(SkillFigure("bin_picking", 0.0, 1.0, 5),))
     assert _reason(never, pick) == "bin_picking never succeeds"
-    assert _reason(wheel.to_robot(), survey) is None
-    assert _reason(wheel.to_robot(ignore_skills=True), pick) is None
+    assert _reason(wheel, survey) is None
+    assert _reason(skill_blind(wheel), pick) is None
     light = JobsTask([dict(kind="carry", at=[2, 0], to=[0, 0], mass=0.5)])
     assert _reason(Robot("s", (0, 0), speed=0.1), light, deadline_s=5.0).endswith("> deadline 5 s")
     assert _reason(Robot("e", (0, 0), speed=1.0, battery=1.0, power=100.0), light).endswith("> battery 1 J")
 
+
+
+# --- one record: the capability view of an agents.Robot ----------------------------------------
+def test_capability_builder_and_record_round_trip():
+    fig = SkillFigure("bin_picking", 0.5, 2.0, 10)
+    r = robot_from_capabilities("w", (1.0, 2.0), 0.25, 40.0, terrain=("flat", "rough"), rough_speed=0.1,
+                                rough_energy_per_m=55.0, sensor_range=3.0, footprint=0.0, payload=2.0,
+                                skills=(fig,), cost_per_s=0.5, origin={"run": "x"})
+    # by hand: power = energy per metre * speed; no footprint -> the range stands in as swath
+    assert r.power == pytest.approx(10.0) and r.sensor_width == 3.0 and not r.has_footprint
+    assert r.skills == {"terrain:flat", "terrain:rough", "bin_picking"} and r.figure("bin_picking") == fig
+    rec = capabilities_record(r)
+    assert rec["locomotion"] == {"speed": 0.25, "energy_per_m": pytest.approx(40.0), "terrain": ["flat", "rough"],
+                                 "rough_speed": 0.1, "rough_energy_per_m": 55.0, "rough_measured": True}
+    assert rec["sensing"] == {"range_m": 3.0, "footprint_m": 0.0} and rec["payload_kg"] == 2.0
+    assert rec["battery_j"] == "inf" and rec["origin"] == {"run": "x"} and list(rec["skills"]) == ["bin_picking"]
+
+
+def test_skill_blind_keeps_everything_but_the_skills():
+    fig = SkillFigure("pose_estimation", 0.25, 1.0, 10)
+    r = Robot("a", (0, 0), speed=1.0, figures=(fig,), turn_rate=2.0, lane_overlap=0.8, rough_speed=0.3,
+              skills=frozenset({"terrain:rough"}))
+    b = skill_blind(r)
+    assert b.figures == () and set(SKILLS) | {"terrain:rough"} <= b.skills
+    assert (b.turn_rate, b.lane_overlap, b.rough_speed, b.speed) == (2.0, 0.8, 0.3, 1.0)
+
+
+def test_with_figure_replaces_and_without_skill_removes():
+    r = Robot("a", (0, 0), speed=1.0, figures=(SkillFigure("bin_picking", 0.5, 2.0, 10),))
+    r2 = r.with_figure(SkillFigure("bin_picking", 0.9, 1.0, 20))
+    assert r2.figure("bin_picking").success_rate == 0.9 and len(r2.figures) == 1
+    r3 = r2.without_skill("bin_picking")
+    assert r3.figures == () and "bin_picking" not in r3.skills
+    with pytest.raises(ValueError, match="has no skill 'bin_picking'"):
+        r3.without_skill("bin_picking")

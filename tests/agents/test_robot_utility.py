@@ -63,7 +63,7 @@ def test_vectorised_over_candidates():
 @pytest.mark.parametrize("kw, msg", [
     (dict(speed=0.0), "speed"), (dict(speed=-1.0), "speed"), (dict(speed=math.nan), "speed"),
     (dict(speed=1.0, sensor_width=0.0), "sensor_width"), (dict(speed=1.0, battery=-5.0), "battery"),
-    (dict(speed=1.0, payload=0.0), "payload"), (dict(speed=1.0, position=(0.0, math.inf)), "position"),
+    (dict(speed=1.0, payload=-1.0), "payload"), (dict(speed=1.0, position=(0.0, math.inf)), "position"),
     (dict(speed=1.0, position=(1.0, 2.0, 3.0)), "position"),
 ])
 def test_bad_capabilities_rejected(kw, msg):

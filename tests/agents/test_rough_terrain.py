@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.capabilities import Capabilities, Locomotion, Sensing, capabilities_from_config
+from agents.capabilities import capabilities_from_config, capabilities_record, robot_from_capabilities
 from agents.robot import Robot
 from agents.utility import PartStats, evaluate_part, sweep_time
 from negotiation import JobsTask
@@ -20,15 +20,20 @@ def _all_to_seat0(task, robot):
     return float(ev.time_s[0]), bool(ev.feasible[0]), float(ev.energy_j[0]), st
 
 
-# --- Locomotion ---------------------------------------------------------------------------------
-def test_old_three_argument_locomotion_still_works_and_rough_defaults_to_flat():
-    flat = Locomotion(0.5, 30.0)
+def _walker(speed, epm, **kw):
+    return robot_from_capabilities("w", (0, 0), speed, epm, **kw)
+
+
+# --- locomotion ---------------------------------------------------------------------------------
+def test_a_flat_robot_has_no_rough_speed_and_rough_defaults_to_flat():
+    flat = _walker(0.5, 30.0)
     assert flat.rough_speed is None and flat.speed_on("rough") is None and flat.speed_on("flat") == 0.5
-    both = Locomotion(0.5, 30.0, BOTH)
-    assert both.speed_on("rough") == 0.5 and both.energy_per_m_on("rough") == 30.0
-    given = Locomotion(0.5, 30.0, BOTH, rough_speed=0.2, rough_energy_per_m=45.0)
+    assert flat.terrain == {"flat"} and flat.energy_per_m_on("rough") is None
+    both = _walker(0.5, 30.0, terrain=BOTH)
+    assert both.speed_on("rough") == 0.5 and both.energy_per_m_on("rough") == pytest.approx(30.0)
+    given = _walker(0.5, 30.0, terrain=BOTH, rough_speed=0.2, rough_energy_per_m=45.0)
     assert given.speed_on("rough") == 0.2 and given.energy_per_m_on("rough") == 45.0
-    assert given.speed_on("flat") == 0.5
+    assert given.speed_on("flat") == 0.5 and given.terrain == BOTH
 
 
 @pytest.mark.parametrize("kw, err, match", [
@@ -40,12 +45,12 @@ def test_old_three_argument_locomotion_still_works_and_rough_defaults_to_flat():
 ])
 def test_bad_rough_figures_are_refused(kw, err, match):
     with pytest.raises(err, match=match):
-        Locomotion(0.5, 30.0, BOTH, **kw)
+        _walker(0.5, 30.0, terrain=BOTH, **kw)
 
 
 def test_a_rough_figure_for_a_robot_that_cannot_cross_rough_is_an_error():
     with pytest.raises(ValueError, match="cannot cross rough terrain"):
-        Locomotion(0.5, 30.0, frozenset({"flat"}), rough_speed=0.2)
+        _walker(0.5, 30.0, terrain=["flat"], rough_speed=0.2)
     with pytest.raises(ValueError, match="cannot cross rough terrain"):
         capabilities_from_config(dict(name="a", position=[0, 0], speed=1.0, energy_per_m=5.0,
                                       rough_energy_per_m=9.0))
@@ -54,13 +59,12 @@ def test_a_rough_figure_for_a_robot_that_cannot_cross_rough_is_an_error():
 def test_record_reports_rough_figures_and_passes_rough_speed_to_the_negotiator():
     cap = capabilities_from_config(dict(name="w", position=[0, 0], speed=0.2, energy_per_m=24.0,
                                         terrain=["flat", "rough"], rough_speed=0.15, rough_energy_per_m=30.0))
-    loc = cap.to_dict()["locomotion"]
+    loc = capabilities_record(cap)["locomotion"]
     assert loc["rough_speed"] == 0.15 and loc["rough_energy_per_m"] == 30.0 and loc["rough_measured"]
-    r = cap.to_robot()
-    assert r.rough_speed == 0.15 and r.speed_rough == 0.15 and r.speed == 0.2
-    plain = Capabilities("c", (0, 0), Locomotion(1.0, 10.0)).to_robot()
+    assert cap.rough_speed == 0.15 and cap.speed_rough == 0.15 and cap.speed == 0.2
+    plain = robot_from_capabilities("c", (0, 0), 1.0, 10.0)
     assert plain.rough_speed is None and plain.speed_rough == 1.0
-    d = Capabilities("c", (0, 0), Locomotion(1.0, 10.0)).to_dict()["locomotion"]
+    d = capabilities_record(plain)["locomotion"]
     assert d["rough_speed"] is None and d["rough_energy_per_m"] is None
 
 
@@ -71,7 +75,8 @@ def test_robot_rough_speed_must_be_positive():
 
 # --- pricing ------------------------------------------------------------------------------------
 def test_rough_survey_of_16_m2_at_rough_speed_0_1_with_footprint_1_takes_160_s():
-    w = Capabilities("w", (0, 0), Locomotion(1.0, 10.0, BOTH, rough_speed=0.1), Sensing(2.0, 1.0)).to_robot()
+    w = robot_from_capabilities("w", (0, 0), 1.0, 10.0, terrain=BOTH, rough_speed=0.1,
+                                sensor_range=2.0, footprint=1.0)
     task = JobsTask([dict(kind="survey", at=[0, 0], area_m2=16.0, terrain="rough")])
     t, ok, e, st = _all_to_seat0(task, w)
     assert ok and t == pytest.approx(160.0)
@@ -80,7 +85,8 @@ def test_rough_survey_of_16_m2_at_rough_speed_0_1_with_footprint_1_takes_160_s()
 
 
 def test_rough_carry_prices_its_inner_path_at_rough_speed_and_the_travel_at_flat_speed():
-    w = Capabilities("w", (0, -10), Locomotion(1.0, 10.0, BOTH, rough_speed=0.5), Sensing(2.0, 1.0)).to_robot()
+    w = robot_from_capabilities("w", (0, -10), 1.0, 10.0, terrain=BOTH, rough_speed=0.5,
+                                sensor_range=2.0, footprint=1.0)
     task = JobsTask([dict(kind="carry", at=[0, 0], to=[3, 4], uses=2, mass=0.5, terrain="rough")])
     t, ok, _, st = _all_to_seat0(task, w)
     # travel 10 m at 1 m/s + (2 * 2 - 1) * 5 m = 15 m at 0.5 m/s
@@ -89,7 +95,8 @@ def test_rough_carry_prices_its_inner_path_at_rough_speed_and_the_travel_at_flat
 
 
 def test_mixed_jobs_split_flat_and_rough_work():
-    w = Capabilities("w", (0, 0), Locomotion(0.5, 10.0, BOTH, rough_speed=0.25), Sensing(2.0, 2.0)).to_robot()
+    w = robot_from_capabilities("w", (0, 0), 0.5, 10.0, terrain=BOTH, rough_speed=0.25,
+                                sensor_range=2.0, footprint=2.0)
     task = JobsTask([dict(kind="survey", at=[0, 0], area_m2=10.0),
                      dict(kind="survey", at=[0, 3], area_m2=4.0, terrain="rough")])
     t, ok, _, _ = _all_to_seat0(task, w)
@@ -97,7 +104,8 @@ def test_mixed_jobs_split_flat_and_rough_work():
 
 
 def test_a_walker_without_rough_figures_prices_rough_work_as_flat():
-    w = Capabilities("w", (0, 0), Locomotion(0.2, 20.0, BOTH), Sensing(2.0, 0.5)).to_robot()
+    w = robot_from_capabilities("w", (0, 0), 0.2, 20.0, terrain=BOTH,
+                                sensor_range=2.0, footprint=0.5)
     task = JobsTask([dict(kind="survey", at=[2, 0], area_m2=10.0, terrain="rough")])
     assert _all_to_seat0(task, w)[0] == pytest.approx(2 / 0.2 + 10.0 / (0.2 * 0.5))
 

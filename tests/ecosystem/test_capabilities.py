@@ -1,4 +1,4 @@
-"""An evolved body's measured gait as a team member's capabilities record (ecosystem.capabilities)."""
+"""An evolved body's measured gait as a team member's negotiation record (ecosystem.capabilities)."""
 
 import pytest
 
@@ -8,12 +8,11 @@ from ecosystem import walker_capabilities
 def test_record_carries_measured_flat_and_rough_figures(walker, walker_gaits):
     flat, rough = walker_gaits
     cap = walker_capabilities("w", (1.0, 2.0), walker, {"hash": walker.hash()})
-    loc = cap.locomotion
     assert cap.name == "w" and cap.position == (1.0, 2.0)
-    assert loc.speed == pytest.approx(flat["speed"]) and loc.energy_per_m == pytest.approx(flat["energy_per_m"])
-    assert loc.rough_speed == pytest.approx(rough["speed"])
-    assert loc.rough_energy_per_m == pytest.approx(rough["energy_per_m"])
-    assert cap.to_robot().rough_speed == pytest.approx(rough["speed"])
+    assert cap.speed == pytest.approx(flat["speed"]) and cap.energy_per_m == pytest.approx(flat["energy_per_m"])
+    assert cap.power == pytest.approx(flat["speed"] * flat["energy_per_m"])
+    assert cap.rough_speed == pytest.approx(rough["speed"]) and cap.terrain == {"flat", "rough"}
+    assert cap.rough_energy_per_m == pytest.approx(rough["energy_per_m"])
     origin = dict(cap.origin)
     assert list(origin)[0] == "hash" and origin["hash"] == walker.hash()      # the caller's origin leads
     assert origin["rough_terrain_seeds"] == "0,1,2" and origin["modules"] == str(walker.num_modules)
@@ -21,7 +20,7 @@ def test_record_carries_measured_flat_and_rough_figures(walker, walker_gaits):
 
 def test_flat_only_record_has_no_rough_figures(walker):
     only_flat = walker_capabilities("w", (0, 0), walker, terrain=("flat",))
-    assert only_flat.locomotion.rough_speed is None and not only_flat.locomotion.can_cross_rough
+    assert only_flat.rough_speed is None and only_flat.terrain == {"flat"}
     assert "measured_rough_speed" not in dict(only_flat.origin)
 
 
@@ -48,7 +47,7 @@ def test_a_body_that_does_not_walk_forward_is_refused(monkeypatch, walker):
 def test_no_headway_on_rough_ground_loses_rough_terrain(monkeypatch, walker):
     _stub_gait(monkeypatch, 0.2, -0.01)
     cap = walker_capabilities("w", (0, 0), walker, rough_seeds=(4, 5))
-    assert cap.locomotion.speed == 0.2 and cap.locomotion.energy_per_m == 10.0
-    assert not cap.locomotion.can_cross_rough and cap.locomotion.rough_speed is None
+    assert cap.speed == 0.2 and cap.energy_per_m == pytest.approx(10.0)
+    assert cap.terrain == {"flat"} and cap.rough_speed is None
     origin = dict(cap.origin)
     assert origin["rough_terrain_seeds"] == "4,5" and "cannot cross rough terrain" in origin["rough"]

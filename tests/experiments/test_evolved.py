@@ -20,7 +20,7 @@ CONFIG = Path(__file__).resolve().parents[2] / "experiments" / "configs" / "team
 def test_evolved_record_from_a_genome_file_is_the_walkers_measured_record(walker):
     cap = evolved_capabilities("w", (0, 0), genome=WALKER, terrain=("flat",))
     ref = walker_capabilities("w", (0, 0), walker, terrain=("flat",))
-    assert cap.locomotion == ref.locomotion
+    assert (cap.speed, cap.power, cap.terrain, cap.rough_speed) == (ref.speed, ref.power, ref.terrain, ref.rough_speed)
     origin = dict(cap.origin)
     assert list(origin)[:2] == ["genome", "hash"]
     assert origin["genome"] == WALKER.name and origin["hash"] == walker.hash()

@@ -191,9 +191,9 @@ def test_evolved_export_measures_speed_from_the_genomes_own_gait(tmp_path):
     assert g.hash() == walker.hash() and origin["method"] == "coevolution"
     cap = evolved_capabilities("w", (1.0, 2.0), run=d, individual="best", terrain=("flat",))
     gait = measure_gait(walker)       # modules.gait: equal to modules.simulate's speed (tests/modules)
-    assert cap.locomotion.speed == pytest.approx(gait["speed"], rel=1e-12)   # measured, not the logged 0.9
-    assert cap.locomotion.speed != 0.9
-    assert cap.locomotion.energy_per_m == pytest.approx(gait["energy_j"] / gait["distance_m"])
+    assert cap.speed == pytest.approx(gait["speed"], rel=1e-12)   # measured, not the logged 0.9
+    assert cap.speed != 0.9
+    assert cap.energy_per_m == pytest.approx(gait["energy_j"] / gait["distance_m"])
     assert gait["energy_j"] > 0 and dict(cap.origin)["hash"] == walker.hash()
     assert dict(cap.origin)["method"] == "coevolution" and dict(cap.origin)["logged_speed"] == "0.9"
     assert load_genome(d, "random")[0].hash() == other.hash()

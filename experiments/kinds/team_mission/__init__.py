@@ -9,7 +9,8 @@ orders the work. The world (``world``) has rough-terrain boxes: a job whose site
 on rough ground (wheeled robots without ``rough`` in their terrain cannot go there; with it they
 are slow: ``rough_speed``), and obstacles.
 
-**The team**: each robot is a :class:`agents.capabilities.Capabilities` record — wheeled robots
+**The team**: each robot is an :class:`agents.Robot` record (built by
+:func:`agents.capabilities.capabilities_from_config`) — wheeled robots
 and the arm from the config, their skills' figures *measured* (``agents/data/skill_figures.json``
 or a run directory of the skill's kind), the walker from an evolved genome (a committed genome
 file or ``evolved = {run = "RUN_DIR", individual = "best"}`` of a ``locomotion`` or ``ecosystem``

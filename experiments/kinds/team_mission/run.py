@@ -11,7 +11,7 @@ from experiments.kinds.team_mission.schema import TeamMissionConfig, _genome_pat
 
 
 def build_team(cfg: TeamMissionConfig):
-    """Capabilities records of the team, in config order (evolved robots measured here)."""
+    """The team's :class:`agents.Robot` records, in config order (evolved robots measured here)."""
     from agents.capabilities import capabilities_from_config
     from agents.skill_registry import resolve_figure
     from experiments.evolved import evolved_capabilities
@@ -29,7 +29,7 @@ def build_team(cfg: TeamMissionConfig):
                                  footprint=r.footprint, payload=r.payload, cost_per_s=r.cost_per_s,
                                  seconds=ev.seconds)
         for s in r.skills:
-            c = c.with_skill(resolve_figure(s, r.skill_figures.get(s)))
+            c = c.with_figure(resolve_figure(s, r.skill_figures.get(s)))
         team.append(c)
     return team
 
@@ -119,7 +119,7 @@ def _assignment(plan, jobs, team) -> dict:
     from negotiation.jobs import JOB_KEYS
 
     byname = {j["name"]: j for j in jobs}
-    robots = {c.name: c.to_robot() for c in team}
+    robots = {c.name: c for c in team}
     out = {}
     for c in team:
         parts = []
@@ -152,19 +152,19 @@ def job_needs(job: dict) -> list[str]:
     return out
 
 
-def decided_by(cap, job: dict) -> dict:
-    """The capabilities of ``cap`` that price ``job``."""
-    d = {"speed_m_s": cap.locomotion.speed}
+def decided_by(robot, job: dict) -> dict:
+    """The capabilities of ``robot`` (an :class:`agents.Robot`) that price ``job``."""
+    d = {"speed_m_s": robot.speed}
     if job["kind"] == "survey":
-        d["footprint_m"] = cap.sensing.footprint_m
+        d["footprint_m"] = robot.footprint_m
     if job["kind"] == "carry":
-        d["payload_kg"] = cap.payload_kg
+        d["payload_kg"] = robot.payload
     if job["terrain"] == "rough":
-        d["terrain"] = sorted(cap.locomotion.terrain)
-        if "rough" in cap.locomotion.terrain:
-            d["rough_speed_m_s"] = cap.locomotion.speed_on("rough")
+        d["terrain"] = sorted(robot.terrain)
+        if "rough" in robot.terrain:
+            d["rough_speed_m_s"] = robot.speed_on("rough")
     if job["skill"]:
-        f = cap.skill(job["skill"])
+        f = robot.figure(job["skill"])
         if f is not None:
             d[job["skill"]] = {"success_rate": f.success_rate, "time_per_use_s": f.time_per_use_s,
                                "expected_attempts": f.expected_attempts(),
@@ -173,6 +173,7 @@ def decided_by(cap, job: dict) -> dict:
 
 
 def run(cfg: TeamMissionConfig, seed: int, log) -> dict:
+    from agents.capabilities import capabilities_record
     from envs.task_world.job_mission import run_job_mission
     from envs.task_world.skill_calls import SHORT_NAMES, make_skill_calls
 
@@ -229,6 +230,6 @@ def run(cfg: TeamMissionConfig, seed: int, log) -> dict:
            "recoveries": {m: max(r.rounds - 1, 0) for m, r in results.items()},
            "energy_j": {m: r.energy_j for m, r in results.items()},
            "distance_m": {m: r.distance_m for m, r in results.items()},
-           "team": {c.name: c.to_dict() for c in team},
+           "team": {c.name: capabilities_record(c) for c in team},
            "wall_s": timer() - w0}
     return out

@@ -105,7 +105,7 @@ class RobotConfig(robot_schema.RobotConfig):
     """A team member: the shared robot fields (``speed`` measured for an evolved robot,
     ``payload`` 10 kg by default, ``skills`` registered names) plus its locomotion, sensors,
     skills' figures and price; :func:`experiments.kinds.team_mission.run.build_team` makes it an
-    :class:`agents.Capabilities` record."""
+    :class:`agents.Robot` record."""
 
     speed: float | None = Field(None, gt=0, description="m/s (measured for an evolved robot)")
     energy_per_m: float | None = Field(None, gt=0, description="J/m (measured for an evolved robot)")

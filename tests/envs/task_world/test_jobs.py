@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from agents.capabilities import Capabilities, Locomotion, Sensing
+from agents.capabilities import robot_from_capabilities
 from agents.skill_registry import SkillFigure
 from envs.task_world.executors import GridPlanner
 from envs.task_world.job_allocation import allocate_jobs, bundle_times, refusal
@@ -21,8 +21,8 @@ from negotiation import JobsTask
 def _cap(name, pos, *, speed=1.0, skills=(), p=1.0, t=2.0, terrain=("flat",), rough_speed=None, footprint=1.0,
          payload=10.0):
     figs = tuple(SkillFigure(s, p, t, 100) for s in skills)
-    return Capabilities(name, pos, Locomotion(speed, 10.0, frozenset(terrain), rough_speed=rough_speed),
-                        Sensing(4.0, footprint), payload_kg=payload, skills=figs)
+    return robot_from_capabilities(name, pos, speed, 10.0, terrain=terrain, rough_speed=rough_speed,
+                                   sensor_range=4.0, footprint=footprint, payload=payload, skills=figs)
 
 
 def _job(name, kind, at, **kw):
@@ -179,14 +179,14 @@ def test_refusal_reasons_name_what_is_missing():
 def test_bundle_time_is_travel_plus_work_at_the_robots_speeds():
     task = JobsTask([{"name": "s", "kind": "survey", "at": [4.0, 3.0], "area_m2": 16.0, "terrain": "rough"}])
     cap = _cap("r", (0.0, 0.0), speed=1.0, terrain=("flat", "rough"), rough_speed=0.1, footprint=1.0)
-    t, ok = bundle_times(task, cap.to_robot(), np.ones((1, 1), bool), (0.0, 0.0))
+    t, ok = bundle_times(task, cap, np.ones((1, 1), bool), (0.0, 0.0))
     assert ok[0] and t[0] == pytest.approx(5.0 + 16.0 / (0.1 * 1.0))
 
 
 def test_auction_gives_each_job_to_the_robot_that_finishes_it_first():
     caps = [_cap("west", (0.0, 5.0)), _cap("east", (20.0, 5.0))]
     jobs = [_job("w", "survey", (2.0, 5.0), area_m2=1.0), _job("e", "survey", (18.0, 5.0), area_m2=1.0)]
-    plan, unas, _ = allocate_jobs("auction", jobs, [["w", "e"]], [c.to_robot() for c in caps],
+    plan, unas, _ = allocate_jobs("auction", jobs, [["w", "e"]], list(caps),
                                   [c.position for c in caps], rng=np.random.default_rng(0))
     assert plan == {"west": ["w"], "east": ["e"]} and unas == []
 
@@ -195,7 +195,7 @@ def test_centralized_finds_the_least_makespan_by_brute_force():
     caps = [_cap("a", (0.0, 0.0), speed=1.0), _cap("b", (10.0, 0.0), speed=0.4), _cap("c", (5.0, 8.0), speed=0.7)]
     rng = np.random.default_rng(4)
     jobs = [_job(f"j{k}", "survey", rng.uniform(1, 9, 2), area_m2=float(rng.uniform(1, 6))) for k in range(5)]
-    robots = [c.to_robot() for c in caps]
+    robots = list(caps)
     plan, _, _ = allocate_jobs("centralized", jobs, [[j["name"] for j in jobs]], robots, [c.position for c in caps],
                                rng=rng)
     task = JobsTask([{k: v for k, v in j.items() if k != "after"} for j in jobs])
@@ -226,11 +226,10 @@ def test_bad_terrain_and_zones_are_refused_with_what_is_allowed():
 
 
 def test_refusal_is_the_evaluation_reason():
-    from agents import Capabilities, Locomotion, Sensing
     from envs.task_world.job_allocation import refusal
     from negotiation import JobsTask
 
-    arm = Capabilities("arm", (0, 0), Locomotion(0.3, 50.0), Sensing(2.0, 0.0), payload_kg=3.0)
+    arm = robot_from_capabilities("arm", (0, 0), 0.3, 50.0, sensor_range=2.0, footprint=0.0, payload=3.0)
     job = JobsTask([dict(kind="carry", at=[2, 0], to=[0, 0], mass=5.0, terrain="rough")]).jobs[0]
     assert refusal(arm, job) == "cannot cross rough terrain"
     job = JobsTask([dict(kind="inspect", at=[2, 0], uses=2)]).jobs[0]

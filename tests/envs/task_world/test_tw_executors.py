@@ -167,10 +167,9 @@ def test_priced_lane_distance_is_what_the_executor_lays():
 
 
 def test_the_negotiation_prices_the_executors_lanes_and_turn_rate():
-    from envs.task_world.allocation import to_agent_robot
     from envs.task_world.executors import LANE_OVERLAP
     spec = make_robot("h", "hauler")
-    r = to_agent_robot(spec, (1.0, 2.0), spec.battery)
+    r = spec.to_robot((1.0, 2.0), spec.battery)
     assert r.turn_rate == spec.turn_rate and r.lane_overlap == LANE_OVERLAP
     import inspect
     assert inspect.signature(boustrophedon).parameters["overlap"].default == LANE_OVERLAP

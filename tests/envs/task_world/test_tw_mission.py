@@ -84,12 +84,12 @@ def test_object_beyond_a_robots_battery_goes_to_one_that_can_reach_it():
     assert a.info["agreed"]
     assert 0 in a.parts["strong"] and 0 not in a.parts["weak"]
     # the weak robot itself finds a part holding the far object unacceptable
-    from envs.task_world.allocation import _geo_table, to_agent_robot
+    from envs.task_world.allocation import _geo_table
     from agents.utility import evaluate_part
     geo = _geo_table(robots, pos, planners, spec.objects[:, :2], np.array([1.0, 1.0]))
     task = TransportTask(np.column_stack([spec.objects[:, :2], [200.0, 200.0], spec.objects[:, 2]]),
                          [1.0, 1.0], geo, team_lift_above=40.0)
-    weak = to_agent_robot(robots[0], robots[0].position, robots[0].battery)
+    weak = robots[0].to_robot(robots[0].position, robots[0].battery)
     X = task.offer_from_owners([[0, 1], [1, 0]])
     ok = evaluate_part(weak, task.part_stats(X, 2, 0, weak.position)).feasible
     assert ok.tolist() == [False, True]
