@@ -182,7 +182,7 @@ class Evaluation:
 
 
 def _kg(v: float) -> str:
-    """A mass for a reason text (6 decimals, so the 1e-9 kg stand-in of a zero payload reads 0)."""
+    """A mass for a reason text, kg (6 decimals)."""
     return f"{round(float(v), 6):g}"
 
 
