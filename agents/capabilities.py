@@ -34,8 +34,9 @@ figure for a robot that cannot cross rough terrain is an error, not ignored.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
-from typing import Any, Mapping
+from collections.abc import Iterable, Mapping
+from dataclasses import replace
+from typing import Any
 
 from agents.robot import TERRAINS, Robot, terrain_skill
 from agents.skill_registry import SKILLS, SkillFigure, resolve_figure, skill_spec
@@ -88,11 +89,7 @@ def robot_from_capabilities(name: str, position, speed: float, energy_per_m: flo
 
 def skill_blind(robot: Robot) -> Robot:
     """The robot a skill-blind allocator assumes: every registered skill free and certain."""
-    return Robot(robot.name, robot.position, robot.speed, sensor_width=robot.sensor_width, battery=robot.battery,
-                 power=robot.power, payload=robot.payload, skills=frozenset(SKILLS) | robot.skills,
-                 cost_per_s=robot.cost_per_s, figures=(), has_footprint=robot.has_footprint,
-                 turn_rate=robot.turn_rate, lane_overlap=robot.lane_overlap, rough_speed=robot.rough_speed,
-                 sensor_range=robot.sensor_range, rough_energy_per_m=robot.rough_energy_per_m, origin=robot.origin)
+    return replace(robot, skills=frozenset(SKILLS) | robot.skills, figures=())
 
 
 def capabilities_record(robot: Robot) -> dict:
