@@ -4,12 +4,12 @@ import pytest
 from pydantic import ValidationError
 
 from experiments.kinds.mission import MissionConfig, MissionRobot
-from experiments.kinds.negotiate import NegotiateConfig, RobotSpec
-from experiments.kinds.team_mission.schema import RobotConfig as TeamRobot
+from experiments.kinds.negotiate import NegotiateConfig, NegotiateRobot
+from experiments.kinds.team_mission.schema import TeamRobot
 from experiments.robot_schema import RobotConfig, check_team
 
 
-@pytest.mark.parametrize("model, extra", [(RobotSpec, {"speed": 1.0}), (MissionRobot, {"type": "ugv"}),
+@pytest.mark.parametrize("model, extra", [(NegotiateRobot, {"speed": 1.0}), (MissionRobot, {"type": "ugv"}),
                                           (TeamRobot, {"speed": 1.0, "energy_per_m": 10.0})])
 @pytest.mark.parametrize("bad", [[1.0], [1.0, 2.0, 3.0], [1.0, float("nan")], [True, 1.0]])
 def test_every_kind_refuses_a_bad_position_the_same_way(model, extra, bad):
@@ -34,8 +34,8 @@ def test_team_checks_name_the_repeats_and_the_minimum():
 
 def test_shared_fields_keep_each_kinds_bounds():
     with pytest.raises(ValidationError, match="payload"):          # agents.Robot needs a payload > 0
-        RobotSpec(name="a", position=[0, 0], speed=1.0, payload=0.0)
+        NegotiateRobot(name="a", position=[0, 0], speed=1.0, payload=0.0)
     assert MissionRobot(name="a", type="ugv", position=[1, 1], payload=0.0).payload == 0.0
     with pytest.raises(ValidationError, match="speed"):            # required for a negotiator
-        RobotSpec(name="a", position=[0, 0])
+        NegotiateRobot(name="a", position=[0, 0])
     assert NegotiateConfig().robots[0].speed == 2.0

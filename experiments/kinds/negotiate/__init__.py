@@ -54,10 +54,10 @@ BENCHMARKS.md (``benchmarks/negotiation_random.py``).
 from experiments.kinds.negotiate.plots import plot
 from experiments.kinds.negotiate.run import aggregate, by_task_type, plan_shares, run, starved_robots
 from experiments.kinds.negotiate.schema import (PLANNER_MAX_ASSIGNMENTS, STARVED_SHARE, TASK_DATA,
-                                                NegotiateConfig, RandomSpec, RobotSpec, TaskSpec)
+                                                NegotiateConfig, RandomSpec, NegotiateRobot, TaskSpec)
 from experiments.registry import Kind, register
 
-__all__ = ["NegotiateConfig", "TaskSpec", "RobotSpec", "RandomSpec", "TASK_DATA", "PLANNER_MAX_ASSIGNMENTS",
+__all__ = ["NegotiateConfig", "TaskSpec", "NegotiateRobot", "RandomSpec", "TASK_DATA", "PLANNER_MAX_ASSIGNMENTS",
            "STARVED_SHARE", "plan_shares", "starved_robots", "by_task_type", "aggregate", "run", "plot", "KIND"]
 
 KIND = register(Kind(name="negotiate", schema=NegotiateConfig, run=run, plot=plot, aggregate=aggregate,

@@ -54,7 +54,7 @@ class TaskSpec(StrictModel):
         return make_task(self.type, **kw)
 
 
-class RobotSpec(RobotConfig):
+class NegotiateRobot(RobotConfig):
     """A negotiating robot: the shared robot fields (``speed`` required, ``payload`` > 0, as
     :class:`agents.Robot` needs) plus its sensor, energy and cost; :meth:`build` gives the
     private :class:`agents.Robot` of its negotiator."""
@@ -75,9 +75,9 @@ class RobotSpec(RobotConfig):
                      skills=frozenset(self.skills), cost_per_s=self.cost_per_s)
 
 
-def _default_robots() -> list[RobotSpec]:
-    return [RobotSpec(name="fast", position=[0.0, 0.0], speed=2.0, sensor_width=2.0),
-            RobotSpec(name="slow", position=[60.0, 40.0], speed=1.0, sensor_width=2.0)]
+def _default_robots() -> list[NegotiateRobot]:
+    return [NegotiateRobot(name="fast", position=[0.0, 0.0], speed=2.0, sensor_width=2.0),
+            NegotiateRobot(name="slow", position=[60.0, 40.0], speed=1.0, sensor_width=2.0)]
 
 
 RANDOM_TYPES = ("area", "foraging", "target_points", "perimeter")
@@ -153,7 +153,7 @@ class NegotiateConfig(ExperimentConfig):
     task: TaskSpec | None = Field(default_factory=lambda: TaskSpec(
         type="area", polygon=[[0, 0], [60, 0], [60, 40], [0, 40]]),
         description="the task (not with [random])")
-    robots: list[RobotSpec] | None = Field(default_factory=_default_robots,
+    robots: list[NegotiateRobot] | None = Field(default_factory=_default_robots,
                                            description="the team (not with [random])")
     random: RandomSpec | None = Field(None, description="a random instance set instead of [task] and "
                                                         "[[robots]]: one instance per seed")
@@ -199,7 +199,7 @@ class NegotiateConfig(ExperimentConfig):
 
     @field_validator("robots")
     @classmethod
-    def _team(cls, v: list[RobotSpec] | None) -> list[RobotSpec] | None:
+    def _team(cls, v: list[NegotiateRobot] | None) -> list[NegotiateRobot] | None:
         if v is None:
             return v
         for i, r in enumerate(v):
@@ -219,13 +219,13 @@ class NegotiateConfig(ExperimentConfig):
                                 ea=EAConfig(pop_size=self.pop_size, generations=self.generations,
                                             elite=min(2, self.pop_size - 1), mutation_rate=0.3))
 
-    def instance(self, seed: int) -> tuple[TaskSpec, list[RobotSpec]]:
+    def instance(self, seed: int) -> tuple[TaskSpec, list[NegotiateRobot]]:
         """The task and team seed ``seed`` negotiates: the fixed ones, or the seed's random draw."""
         if self.random is None:
             return self.task, self.robots
         _, task, robots = self.random.draw(seed, self.max_assignments)
         return (TaskSpec(**task, horizon=self.random.horizon),
-                [RobotSpec(**r) for r in robots])
+                [NegotiateRobot(**r) for r in robots])
 
     @property
     def max_assignments(self) -> int:

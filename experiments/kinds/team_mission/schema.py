@@ -101,7 +101,7 @@ class EvolvedConfig(StrictModel):
         return self
 
 
-class RobotConfig(robot_schema.RobotConfig):
+class TeamRobot(robot_schema.RobotConfig):
     """A team member: the shared robot fields (``speed`` measured for an evolved robot,
     ``payload`` 10 kg by default, ``skills`` registered names) plus its locomotion, sensors,
     skills' figures and price; :func:`experiments.kinds.team_mission.run.build_team` makes it an
@@ -184,7 +184,7 @@ class TeamMissionConfig(ExperimentConfig):
     kind: Literal["team_mission"] = "team_mission"
     world: WorldConfig = Field(default_factory=WorldConfig, description="the task world's map")
     jobs: list[JobConfig] = Field(default_factory=lambda: default_jobs(), description="the mission's jobs")
-    robots: list[RobotConfig] = Field(default_factory=lambda: default_robots(), description="the team")
+    robots: list[TeamRobot] = Field(default_factory=lambda: default_robots(), description="the team")
     phases: list[list[str]] | None = Field(
         None, description="job names per negotiation phase (default: by kind, survey/inspect/pick/carry)")
     methods: list[Literal["negotiation", "auction", "cbba", "centralized", "skills_ignored"]] = Field(
@@ -283,7 +283,7 @@ def default_jobs() -> list[JobConfig]:
     return [JobConfig(**x) for x in j]
 
 
-def default_robots() -> list[RobotConfig]:
+def default_robots() -> list[TeamRobot]:
     r = [dict(name="wheel_a", position=[2.0, 6.0], speed=1.0, energy_per_m=25.0, footprint=1.5, payload=10.0,
               skills=["pose_estimation"]),
          dict(name="wheel_b", position=[2.0, 10.0], speed=1.0, energy_per_m=25.0, footprint=1.5, payload=10.0,
@@ -293,4 +293,4 @@ def default_robots() -> list[RobotConfig]:
               skills=["bin_picking"]),
          dict(name="walker", position=[15.0, 8.0], footprint=0.6, payload=1.0, sensor_range=2.0, radius=0.25,
               evolved=dict(genome="team_mission_walker.json"))]
-    return [RobotConfig(**x) for x in r]
+    return [TeamRobot(**x) for x in r]
