@@ -252,6 +252,199 @@ def _rot_x(a: np.ndarray) -> np.ndarray:
     return R
 
 
+class _RayImage:
+    """A shortcut for the ray test that answers exactly as the KD-tree over the scene's
+    directions does (see :func:`_ray_classes`): the test asks whether the scene point whose
+    direction from the viewpoint lies nearest a ray (within the angular tolerance ``ang``) is
+    more than ``tol`` in front of or behind a model point, and where all scene points that
+    could be that nearest one lie on the same side, the answer does not depend on which it is.
+
+    The scene's unit directions are projected orthographically onto the plane normal to
+    their mean, into square pixels of ``ang / 3``; per pixel the image holds the smallest and
+    the largest range over its 7 x 7 neighbourhood (every direction within ``ang`` of a ray
+    projects into the neighbourhood of the ray's pixel, a projection never lengthening a
+    distance) and whether the pixel itself holds a direction (one then lies within ``ang``:
+    a pixel's diagonal is 0.47 ``ang`` in the plane, at most 0.8 ``ang`` on the sphere for
+    directions within 53 degrees of the mean). A ray whose pixel holds a direction and whose
+    range bounds decide the test costs one projection and a lookup; the others (near depth
+    edges, off the image) go to the KD-tree. :meth:`build` returns ``None`` where the
+    directions do not fit that view (some lie more than 53 degrees from their mean) or the
+    image would be too large.
+    """
+
+    def __init__(self, basis, lo, pixel, occupied, rmin, rmax) -> None:
+        self.basis, self.lo, self.pixel = basis, lo, pixel
+        self.occupied, self.rmin, self.rmax = occupied, rmin, rmax
+
+    @classmethod
+    def build(cls, u: np.ndarray, ranges: np.ndarray, ang: float,
+              max_pixels: int = 1 << 22) -> "_RayImage | None":
+        z = u.sum(axis=0)
+        nz = np.linalg.norm(z)
+        if len(u) == 0 or nz < 1e-9 or not ang > 0:
+            return None
+        z = z / nz
+        cz = float((u @ z).min())
+        if cz < 0.6:
+            return None
+        # chord distance on the sphere / distance in the image plane, at most, for directions
+        # within the scene's cone (with a margin for the rays just outside it)
+        slope = 1.05 * np.sqrt(1.0 + (1.0 - cz * cz) / (cz * cz))
+        k = 5                                   # neighbourhood half-width in pixels
+        pixel = ang / (k - 0.01)                # ang is just under k pixels
+        e = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        e1 = np.cross(z, e)
+        e1 /= np.linalg.norm(e1)
+        basis = np.stack([e1, np.cross(z, e1), z])        # rows: image x, image y, axis
+        xy = u @ basis[:2].T
+        lo = xy.min(axis=0) - (k + 1) * pixel
+        ij = np.floor((xy - lo) / pixel).astype(np.int64)
+        H, W = int(ij[:, 1].max()) + k + 2, int(ij[:, 0].max()) + k + 2
+        if H * W > max_pixels:
+            return None
+        pid = ij[:, 1] * W + ij[:, 0]
+        order = np.argsort(pid, kind="stable")
+        ps = pid[order]
+        first = np.r_[0, np.flatnonzero(ps[1:] != ps[:-1]) + 1]
+        lo_img = np.full(H * W, np.inf)
+        hi_img = np.full(H * W, -np.inf)
+        lo_img[ps[first]] = np.minimum.reduceat(ranges[order], first)
+        hi_img[ps[first]] = np.maximum.reduceat(ranges[order], first)
+        occ = np.isfinite(lo_img).reshape(H, W)
+        # a ray is surely seen (some scene direction within ang of it) when a pixel at one of
+        # these offsets from its own holds a direction: any two points of the two pixels lie
+        # under ang / slope apart in the plane
+        occupied = occ.copy()
+        for dy in range(-k, k + 1):
+            for dx in range(-k, k + 1):
+                if (dx or dy) and (abs(dx) + 1) ** 2 + (abs(dy) + 1) ** 2 < (
+                        (k - 0.01) / slope) ** 2:
+                    occupied[k + 1 + dy:H - k - 1 + dy, k + 1 + dx:W - k - 1 + dx] |= \
+                        occ[k + 1:H - k - 1, k + 1:W - k - 1]
+        rmin, rmax = lo_img.reshape(H, W), hi_img.reshape(H, W)
+        # (2 k + 1)^2 neighbourhood bounds, separably (rows, then columns); the border is
+        # k + 1 empty pixels wide, so the window never needs to leave the image for an
+        # occupied pixel
+        for axis in (0, 1):
+            n = rmin.shape[axis]
+            mn, mx = rmin.copy(), rmax.copy()
+            for d in range(1, k + 1):
+                for sl_out, sl_in in ((slice(d, n), slice(0, n - d)),
+                                      (slice(0, n - d), slice(d, n))):
+                    o = (sl_out, slice(None)) if axis == 0 else (slice(None), sl_out)
+                    i = (sl_in, slice(None)) if axis == 0 else (slice(None), sl_in)
+                    np.minimum(mn[o], rmin[i], out=mn[o])
+                    np.maximum(mx[o], rmax[i], out=mx[o])
+            rmin, rmax = mn, mx
+        return cls(basis, lo, float(pixel), occupied, rmin, rmax)
+
+    def lookup(self, v: np.ndarray, r: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For rays ``v`` (offsets from the viewpoint, lengths ``r``): whether the ray's
+        pixel holds a scene direction, and the range bounds of its neighbourhood."""
+        n = len(v)
+        ok = np.zeros(n, dtype=bool)
+        rmin = np.full(n, np.inf)
+        rmax = np.full(n, -np.inf)
+        if n == 0:
+            return ok, rmin, rmax
+        c = v @ self.basis.T
+        fr = np.flatnonzero(c[:, 2] > 0)
+        x = (c[fr, 0] / r[fr] - self.lo[0]) / self.pixel
+        y = (c[fr, 1] / r[fr] - self.lo[1]) / self.pixel
+        H, W = self.occupied.shape
+        inside = (x >= 0) & (x < W) & (y >= 0) & (y < H)
+        fr = fr[inside]
+        yi, xi = y[inside].astype(np.int64), x[inside].astype(np.int64)
+        ok[fr] = self.occupied[yi, xi]
+        rmin[fr] = self.rmin[yi, xi]
+        rmax[fr] = self.rmax[yi, xi]
+        return ok, rmin, rmax
+
+
+def _ray_classes(rays: tuple, v: np.ndarray, r: np.ndarray, tol: float, workers: int,
+                 behind_too: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The ray test for model points at offsets ``v`` from the viewpoint (lengths ``r``):
+    is the scene point whose direction is nearest the point's (within the angular tolerance)
+    more than ``tol`` behind it, and more than ``tol`` in front? Two boolean arrays (False
+    where no scene direction lies within the tolerance).
+
+    ``rays`` is ``(KD-tree of the scene's unit directions, their ranges, tolerance)``,
+    optionally with a :class:`_RayImage` of the same directions as a fourth entry: the rays
+    it decides skip the KD-tree, with the same answers. ``behind_too=False`` computes only
+    the second array (the first is then all False)."""
+    dir_tree, ranges, ang = rays[:3]
+    image = rays[3] if len(rays) > 3 else None
+    n = len(v)
+    behind = np.zeros(n, dtype=bool)
+    front = np.zeros(n, dtype=bool)
+    if n == 0:
+        return behind, front
+    if image is not None:
+        ok, lo, hi = image.lookup(v, r)
+        rb, rf = r + tol, r - tol
+        f_yes, f_no = hi < rf, lo >= rf
+        front[:] = ok & f_yes
+        done = ok & (f_yes | f_no)
+        if behind_too:
+            b_yes, b_no = lo > rb, hi <= rb
+            behind[:] = ok & b_yes
+            done &= b_yes | b_no
+        done |= lo == np.inf            # no scene direction near the ray: neither
+        rest = np.flatnonzero(~done)
+    else:
+        rest = np.arange(n)
+    if len(rest):
+        vr, rr = v[rest], r[rest]
+        dd, di = dir_tree.query(vr / rr[:, None], distance_upper_bound=ang, workers=workers)
+        seen = np.flatnonzero(np.isfinite(dd))
+        sr = ranges[di[seen]]
+        front[rest[seen]] = sr < rr[seen] - tol
+        if behind_too:
+            behind[rest[seen]] = sr > rr[seen] + tol
+    return behind, front
+
+
+class _AngleBins:
+    """``trunc(angle * ia)`` for angles in ``[0, pi]`` given by their cosine, as one table
+    lookup: the cosine range ``[-1, 1]`` is cut into ``cells`` equal cells, each holding the
+    bin of every angle whose cosine falls into it, or -1 when the cell lies within ``margin``
+    of a bin edge (those few pairs are binned by ``arctan2`` by the caller). The margin is far
+    above the rounding of the float32 cosines (~1e-7), so a bin from the table is the one
+    ``arctan2`` gives."""
+
+    _cache: dict = {}
+
+    def __init__(self, na: int, ia: np.float32, cells: int = 1 << 14,
+                 margin: float = 1e-5) -> None:
+        self.scale = np.float32(cells / 2)
+        self.offset = np.float32(cells / 2 + 2)             # 2 guard cells at either end
+        n = cells + 4
+        lo = (np.arange(n) - 2 - cells / 2) / (cells / 2)   # cosine at each cell's low end
+        hi = lo + 2.0 / cells
+        a_lo = np.arccos(np.clip(hi, -1, 1))                # the cell's smallest angle
+        b = np.floor(a_lo * float(ia)).astype(np.int64)
+        edges = np.cos(np.arange(1, na // 2 + 2) / float(ia))   # cosine of each bin edge
+        near = np.zeros(n, dtype=bool)
+        for e in edges:
+            near |= (lo - margin <= e) & (e <= hi + margin)
+        near |= (lo < -1 + margin) | (hi > 1 - margin)      # the ends: angle 0 and pi
+        self.table = np.where(near, -1, b).astype(np.int8)
+
+    @classmethod
+    def get(cls, na: int, ia: np.float32) -> "_AngleBins":
+        key = (int(na), float(ia))
+        if key not in cls._cache:
+            cls._cache[key] = cls(na, ia)
+        return cls._cache[key]
+
+    def bins(self, c: np.ndarray) -> np.ndarray:
+        """Bins (int8) of the angles with cosines ``c`` (float32), -1 near a bin edge."""
+        j = (c * self.scale + self.offset).astype(np.int32)
+        np.clip(j, 0, len(self.table) - 1, out=j)
+        return self.table.take(j)
+
+
 @dataclass
 class _Model:
     points: np.ndarray        # sub-sampled model points (m)
@@ -278,6 +471,9 @@ class PPFMatcher:
     diagonal), as in OpenCV's ``PPF3DDetector``; ``angle_bins`` is ``n_angle`` of §4.3.
     ``workers``: threads for the KD-tree queries and the voting blocks (-1: every core; the
     poses do not depend on it).
+    ``ray_image``: answer the occlusion test (ICP, screening, verification) from an image of
+    the scene's ranges where it can (see ``_RayImage``; the answers, and so the poses, are
+    those of the KD-tree test, which ``False`` uses for every ray).
     """
 
     def __init__(self, sampling_step: float = 0.05, distance_step: float = 0.05,
@@ -290,7 +486,8 @@ class PPFMatcher:
                  screen_icp: int = 3, unexplained_weight: float = 2.0,
                  edge_weight: float = 3.0, segment_weight: float = 1.0,
                  probe_radius: float = 0.15, occlusion_icp: bool = True,
-                 n_prescreen: int = 256, n_extra: int = 32, workers: int = -1) -> None:
+                 n_prescreen: int = 256, n_extra: int = 32, workers: int = -1,
+                 ray_image: bool = True) -> None:
         for name, val in (("sampling_step", sampling_step), ("distance_step", distance_step)):
             if not 0 < val < 1:
                 raise ValueError(f"{name} must be in (0, 1) (a fraction of the model diameter), "
@@ -342,6 +539,7 @@ class PPFMatcher:
             raise ValueError(f"workers must be -1 (every core) or a positive integer, got "
                              f"{workers!r}")
         self.workers = int(workers)
+        self.ray_image = bool(ray_image)
         self._segment_cache: tuple | None = None
         self.diameter: float | None = None
         self._m: _Model | None = None
@@ -529,7 +727,13 @@ class PPFMatcher:
         vs = sd - view
         rng_s = np.linalg.norm(vs, axis=1)
         # angular tolerance of the ray test: half the sub-sampling step at the median range
-        rays = (cKDTree(vs / rng_s[:, None]), rng_s, 0.75 * step / float(np.median(rng_s)))
+        ang = 0.75 * step / float(np.median(rng_s))
+        dirs = vs / rng_s[:, None]
+        rays = (cKDTree(dirs), rng_s, ang)
+        if self.ray_image:
+            image = _RayImage.build(dirs, rng_s, ang)
+            if image is not None:
+                rays = rays + (image,)
         self._segment_cache = self._segments(sd, sdn, tree)
         if len(clusters) > self.n_refine and self.n_screen > 0:
             # screening: a short ICP of each cluster pose on the voting cloud, verified on it;
@@ -623,6 +827,7 @@ class PPFMatcher:
         RZ = [np.ascontiguousarray(Rs_ref[:, 2, c], dtype=f32) for c in range(3)]
         dd, ia = f32(dd), f32(ia)
         kt = np.int32 if (space + 1) * na < 2 ** 31 else np.int64   # packed key dtype
+        lut = _AngleBins.get(na, ia)
 
         def block(r0: int) -> None:
             r1 = min(nr, r0 + per_block)
@@ -644,11 +849,26 @@ class PPFMatcher:
             dot1 = n1[0] * d[0] + n1[1] * d[1] + n1[2] * d[2]
             dot2 = n2[0] * d[0] + n2[1] * d[1] + n2[2] * d[2]
             # quantised feature (eq. 4), packed as in fit
-            k = (np.sqrt(d2) * dd).astype(kt)          # all >= 0: truncation = floor
-            k = k * na + (_angle_from_dot(dot1, d2) * ia).astype(kt)
-            k = k * na + (_angle_from_dot(dot2, d2) * ia).astype(kt)
-            k = k * na + (np.arctan2(np.sqrt(np.maximum(1 - c12 * c12, 0.0)), c12) * ia
-                          ).astype(kt)
+            dn = np.sqrt(d2)
+            k = (dn * dd).astype(kt)                   # all >= 0: truncation = floor
+            # the angle bins from their cosines by a table lookup (see _AngleBins): arctan2
+            # per pair was a third of the voting time; the few cosines within 1e-5 of a bin
+            # edge get the arctan2 bin, so the keys are exactly those of arctan2
+            inv = f32(1.0) / np.maximum(dn, f32(1e-30))
+            b = lut.bins(dot1 * inv)
+            fix = np.flatnonzero(b < 0)
+            b[fix] = (_angle_from_dot(dot1[fix], d2[fix]) * ia).astype(np.int8)
+            k = k * na + b
+            b = lut.bins(dot2 * inv)
+            fix = np.flatnonzero(b < 0)
+            b[fix] = (_angle_from_dot(dot2[fix], d2[fix]) * ia).astype(np.int8)
+            k = k * na + b
+            b = lut.bins(c12)
+            fix = np.flatnonzero(b < 0)
+            cf = c12[fix]
+            b[fix] = (np.arctan2(np.sqrt(np.maximum(1 - cf * cf, 0.0)), cf) * ia
+                      ).astype(np.int8)
+            k = k * na + b
             if m.table is not None:
                 k = np.minimum(k, space)                      # space: the empty entry
                 lo = m.table[0][k].astype(np.int64)
@@ -680,7 +900,10 @@ class PPFMatcher:
             idx += np.repeat(base, cnt)
             idx >>= _SHIFT
             acc = np.bincount(idx, minlength=(r1 - r0) * width).reshape(r1 - r0, nm, 2, na)
-            acc = (acc[:, :, 0] + acc[:, :, 1]).reshape(r1 - r0, nm * na)
+            # fold the two halves into int32 (a vote count fits): argmax over int32 is several
+            # times faster than over int64, and returns the same first maximum
+            acc = np.add(acc[:, :, 0], acc[:, :, 1], out=np.empty((r1 - r0, nm, na), np.int32),
+                         casting="unsafe").reshape(r1 - r0, nm * na)
             arg = acc.argmax(axis=1)
             best_v[r0:r1] = acc[np.arange(r1 - r0), arg]
             best_mr[r0:r1] = arg // na
@@ -815,14 +1038,10 @@ class PPFMatcher:
                 # their ray lies in front by more than the correspondence radius (else an
                 # occluder resting on the part pulls the pose towards itself); only points
                 # with a correspondence need the test
-                dir_tree, ranges, ang = rays
                 v = src - view
                 r = np.sqrt(np.einsum("ij,ij->i", v, v))
-                dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang,
-                                        workers=self.workers)
-                seen = np.isfinite(dd)
-                hid = np.zeros(len(src), dtype=bool)
-                hid[seen] = ranges[di[seen]] < r[seen] - max(radius, floor)
+                _, hid = _ray_classes(rays, v, r, max(radius, floor), self.workers,
+                                      behind_too=False)
                 vid, src, nsrc, idx = vid[~hid], src[~hid], nsrc[~hid], idx[~hid]
             dst, nrm = sd[idx], sdn[idx]
             agree = np.einsum("ij,ij->i", nsrc, nrm) > 0.5
@@ -903,17 +1122,12 @@ class PPFMatcher:
         """For the points ``p[need]``: is the scene point seen along (nearly) the same ray
         from ``view`` more than ``tol`` behind them, or more than ``tol`` in front? Two boolean
         arrays over all of ``p`` (False where not ``need``: a supported point needs neither)."""
-        dir_tree, ranges, ang = rays
         behind = np.zeros(len(p), dtype=bool)
         front = np.zeros(len(p), dtype=bool)
         ix = np.flatnonzero(need)
         v = p[ix] - view
         r = np.sqrt(np.einsum("ij,ij->i", v, v))
-        dd, di = dir_tree.query(v / r[:, None], distance_upper_bound=ang,
-                                workers=self.workers)
-        seen = np.isfinite(dd)
-        behind[ix[seen]] = ranges[di[seen]] > r[seen] + tol
-        front[ix[seen]] = ranges[di[seen]] < r[seen] - tol
+        behind[ix], front[ix] = _ray_classes(rays, v, r, tol, self.workers)
         return behind, front
 
     def _segments(self, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree

@@ -326,3 +326,96 @@ def test_bad_parameters_and_order_of_calls():
         PPFMatcher().match(np.zeros((5, 3)), np.ones((5, 3)))
     with pytest.raises(ValueError, match="coincide"):
         PPFMatcher().fit(np.zeros((4, 3)), np.ones((4, 3)))
+
+
+def _two_layer_scene(rng):
+    """A noisy wall 0.5 m from the camera with a nearer plate (0.42 m) over part of it: a
+    depth edge, the case where the ray test's answer depends on which scene point it picks."""
+    g = np.stack(np.meshgrid(np.linspace(-0.08, 0.08, 90), np.linspace(-0.06, 0.06, 70)),
+                 -1).reshape(-1, 2)
+    wall = np.c_[g, 0.5 + rng.normal(0, 0.002, len(g))]
+    plate = g[(g[:, 0] > 0.0) & (g[:, 1] > -0.02)] * 0.84
+    plate = np.c_[plate, 0.42 + rng.normal(0, 0.002, len(plate))]
+    return np.r_[wall, plate]
+
+
+def test_ray_image_answers_the_ray_test_exactly_as_the_kd_tree():
+    """The range image decides the rays whose nearby scene ranges all lie on one side of the
+    tolerance, and sends the rest to the KD-tree: the answers over rays near, in front of,
+    behind and beside a depth edge (and off the scene) are those of the KD-tree alone."""
+    from scipy.spatial import cKDTree
+
+    from agents.skills.ppf import _ray_classes, _RayImage
+
+    rng = np.random.default_rng(3)
+    s = _two_layer_scene(rng)
+    r = np.linalg.norm(s, axis=1)
+    u = s / r[:, None]
+    ang = 0.003
+    tree_only = (cKDTree(u), r, ang)
+    image = _RayImage.build(u, r, ang)
+    assert image is not None
+    rays = tree_only + (image,)
+    d = u[rng.integers(0, len(u), 4000)] + rng.normal(0, 2 * ang, (4000, 3))
+    d = np.r_[d, [[1.0, 0.0, 0.2], [0.0, 0.0, -1.0]]]          # off the scene, behind
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rq = rng.uniform(0.35, 0.6, len(d))
+    v = d * rq[:, None]
+    for tol in (0.004, 0.01, 0.03):
+        for both in (True, False):
+            want = _ray_classes(tree_only, v, rq, tol, 1, behind_too=both)
+            got = _ray_classes(rays, v, rq, tol, 1, behind_too=both)
+            np.testing.assert_array_equal(got[0], want[0])
+            np.testing.assert_array_equal(got[1], want[1])
+            assert want[1].any() and (both is False or want[0].any())
+    # the image decides a good share of the rays by itself
+    ok, lo, hi = image.lookup(v, rq)
+    tol = 0.01
+    decided = ok & ((hi < rq - tol) | (lo >= rq - tol)) & ((lo > rq + tol) | (hi <= rq + tol))
+    assert decided.mean() > 0.3
+
+
+def test_ray_image_declines_a_scene_wider_than_one_view():
+    """Directions more than 53 degrees from their mean: no image (the KD-tree test is used)."""
+    from agents.skills.ppf import _RayImage
+
+    a = np.linspace(-1.2, 1.2, 200)
+    u = np.c_[np.sin(a), np.zeros_like(a), np.cos(a)]
+    assert _RayImage.build(u, np.ones(len(u)), 0.01) is None
+    assert _RayImage.build(u[np.abs(a) < 0.8], np.ones(int((np.abs(a) < 0.8).sum())),
+                           0.01) is not None
+
+
+def test_angle_bins_from_the_table_are_the_arctan2_bins():
+    """Cosines spread over [-1, 1] and piled up next to every bin edge: the table's bins,
+    with the flagged ones recomputed by arctan2 as the voting does, equal arctan2's."""
+    from agents.skills.ppf import _AngleBins
+
+    na = 30
+    ia = np.float32(na / (2 * np.pi))
+    rng = np.random.default_rng(0)
+    edges = np.cos(np.arange(0, na // 2 + 1) / float(ia))
+    c = np.r_[rng.uniform(-1, 1, 200_000),
+              (edges[:, None] + rng.normal(0, 1e-5, (len(edges), 2000))).ravel(),
+              [-1.0, 1.0, 0.0]]
+    c = np.clip(c, -1, 1).astype(np.float32)
+    want = (np.arctan2(np.sqrt(np.maximum(1 - c * c, 0.0)), c) * ia).astype(np.int8)
+    lut = _AngleBins.get(na, ia)
+    b = lut.bins(c)
+    flagged = b < 0
+    assert 0 < flagged[:200_000].mean() < 0.01      # few of the spread-out ones are flagged
+    np.testing.assert_array_equal(b[~flagged], want[~flagged])
+
+
+def test_ray_image_changes_nothing():
+    """The range image only short-cuts the ray test: the same poses and scores without it."""
+    rng = np.random.default_rng(1)
+    sc = synthetic_bin_scene(["lbracket", "cube", "block", "star"], rng)
+    pts, nrm = _scene_cloud(sc)
+    _, p, n = _model("lbracket")
+    with_image = PPFMatcher().fit(p, n).match(pts, nrm, top_k=3)
+    without = PPFMatcher(ray_image=False).fit(p, n).match(pts, nrm, top_k=3)
+    assert len(with_image) == len(without) > 0
+    for (A, a), (B, b) in zip(with_image, without):
+        np.testing.assert_array_equal(A, B)
+        assert a == b
