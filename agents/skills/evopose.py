@@ -83,6 +83,37 @@ Choices (the seed does not fix them):
   a false positive per corner) and clean bar scenes where the rolled twin fits better than
   the truth even in squared error (pose_grid seed 0 scene 84), which no correspondence-free
   score can tell apart.
+- **Third round (issue 15, clean scenes)**: the 54 clean scenes of ``pose_grid`` seeds 0-2
+  (no missing points, no false positives): EvoPose solved 45, solvePnP with the true
+  correspondences 49 — and the least-squares pose on the true correspondences (started at
+  the truth and from 300 perturbed starts) the same 49, so 91 % is the bound and the clean
+  aim of 95 % is above it. Of EvoPose's 9 failures, 5 are at the noise limit (the bound fails
+  too: 2 px satellite 6.9 degrees off, 2 px bar 5.9, 5.1 and 15 degrees, 1 px bar 6.8 —
+  EvoPose 9.1, 9.3, 5.1, 75 and 6.8); 2 are correspondence ambiguities that no
+  correspondence-free score resolves, a pose with other correspondences fitting better than
+  the truth's own least-squares pose (the bar's rolled twin, seed 0 scene 84: 7 pairs,
+  9.4 against 13.5 px^2; the 2 px bar with two end corners swapped, seed 2 scene 97: 12
+  against 29 px^2); 2 are search failures, the truth scoring better than the answer (the
+  noise-free bar of seed 1 scene 73, whose refined candidates stop 6-9 degrees off; the 2 px
+  satellite of seed 2 scene 61, whose nearest cover rotation, 15 degrees off, is not among
+  the kept candidates). Wider refinement schedules (the first threshold 0.2-0.4 instead of
+  0.1 of the image extent) reach the bar's truth but lost 5-19 of seed 0's 92 solvable
+  scenes (false positives pull the wide matches); cover shares 0.45-0.65 lose 0-3 of them
+  (other cover sets). What changed is the last polish of the global stage: it matched within
+  ``inlier_px`` = 3 px, and at 2 px noise per axis a true pair lies beyond 3 px with
+  probability exp(-9/8) = 32 % (beyond 6 px: 1 %), so it fitted a subset of the pairs and
+  ended degrees from the least-squares pose (seed 0's 2 px bar 9.3 degrees off, the
+  least-squares pose 5.9); its acceptance test, equation (11), an L1 sum, also refused
+  least-squares moves. It now matches within ``finish_polish_px`` = 6 px and is accepted when
+  the squared mutual score of the final ranking does not rise (``finish_accept``). Seed 0
+  (chosen on): 86 -> 87 of the 92 solvable scenes, all 91 -> 92, clean 15/18 both (radii
+  8 and 12 px: the same 87; 6 px with the equation-(11) test: 87, all 91); seeds 1 and 2
+  (held out): 74 -> 74 of 83 and 74 -> 76 of 87, clean 15/18 both; no scene lost on any
+  seed; CPU time the same (paired on seed 0's 108 scenes, +0.3 ms median). Polishing the 5
+  final candidates at 6 px, in 3 re-matched rounds, or ranking them unpolished too changed
+  no clean scene. Not changed (outside this module): ``hull_visibility`` counts ~5 of the 15
+  corners a clean satellite image shows as hidden (panel corners off the camera-facing hull
+  facets), so the mutual score and this acceptance weigh 10 of its 15 pairs.
 """
 
 from __future__ import annotations
@@ -150,10 +181,14 @@ class EvoPoseConfig:
     room for it. ``cover_perspective``: the cover's ICP uses the full perspective projection
     at its current centre and scale (else weak perspective); ``cover_inplane``: it also fits an
     in-plane rotation (off: measured not better); ``cover_score``: how the cover's candidates
-    are ranked before ``cover_keep`` are refined (``"mutual"`` or ``"robust"``). The global
-    stage is the default since issue 15: see the module docstring ("Second round" for the
-    last four settings) and :mod:`agents.skills.evopose_cover` for what it measured and what
-    still fails."""
+    are ranked before ``cover_keep`` are refined (``"mutual"`` or ``"robust"``).
+    ``finish_polish_px``: in the global stage, the match radius (px) of the last
+    Levenberg-Marquardt polish of the chosen pose (``None``: ``inlier_px``, as the plain EA
+    and the tracking frames keep); ``finish_accept``: the score that polish must not worsen,
+    ``"mutual"`` (the squared one-to-one score of the final ranking) or ``"eq11"``. The global
+    stage is the default since issue 15: see the module docstring ("Second round" and "Third
+    round" for the last six settings) and :mod:`agents.skills.evopose_cover` for what it
+    measured and what still fails."""
 
     pop_size: int = 50
     budget: int = 15000
@@ -186,6 +221,8 @@ class EvoPoseConfig:
     final_polish: int = 5
     final_polish_steps: int = 5
     final_squared: bool = True
+    finish_polish_px: float | None = 6.0
+    finish_accept: str = "mutual"
     ea: TrackingEAConfig = field(default_factory=lambda: TrackingEAConfig(pop_size=100))
     # EA settings chosen on the SoftPOSIT cube (12 seeds, 15000 evaluations): BLX alpha 0.5-0.7
     # with a mutation step of 0.3 x the population spread solved 12/12 with eq. (11); alpha 0.1
@@ -226,6 +263,10 @@ class EvoPoseConfig:
             raise ValueError(f"cover_share must be in (0, 1), got {self.cover_share}")
         if self.cover_score not in ("robust", "mutual"):
             raise ValueError(f"cover_score must be 'robust' or 'mutual', got {self.cover_score!r}")
+        if self.finish_polish_px is not None and not self.finish_polish_px > 0:
+            raise ValueError(f"finish_polish_px must be > 0 px or None, got {self.finish_polish_px}")
+        if self.finish_accept not in ("eq11", "mutual"):
+            raise ValueError(f"finish_accept must be 'eq11' or 'mutual', got {self.finish_accept!r}")
         if self.final_polish < 0 or self.final_polish_steps < 1:
             raise ValueError("need final_polish >= 0 and final_polish_steps >= 1, got "
                              f"{self.final_polish}, {self.final_polish_steps}")
@@ -324,7 +365,7 @@ def match_points(s, model_points, image_points, K, radius: float) -> np.ndarray:
     return np.column_stack([i[ok], j_of_i[ok]])
 
 
-def _polish(s, model, image, K, radius) -> tuple[np.ndarray, int]:
+def _polish(s, model, image, K, radius, score=None) -> tuple[np.ndarray, int]:
     from scipy.optimize import least_squares
 
     pairs = match_points(s, model, image, K, radius)
@@ -341,20 +382,23 @@ def _polish(s, model, image, K, radius) -> tuple[np.ndarray, int]:
     sol = least_squares(resid, s, method="lm", max_nfev=200, xtol=1e-12, ftol=1e-12)
     x = sol.x.copy()
     x[3:] = wrap_angles(x[3:])
-    if fitness_eq11(x, model, image, K)[0] <= fitness_eq11(s, model, image, K)[0] + 1e-9:
+    if score is None:
+        score = lambda y: fitness_eq11(y, model, image, K)[0]  # noqa: E731
+    if score(x) <= score(s) + 1e-9:
         return x, int(sol.nfev)
     return s, int(sol.nfev)
 
 
 def finish_pose(s, model, image, K, cfg: EvoPoseConfig, evaluations: int, t0: float,
-                extra_flags=()) -> PoseResult:
+                extra_flags=(), polish_px: float | None = None, polish_score=None) -> PoseResult:
     """The :class:`PoseResult` of the searched chromosome ``s``: polished (``cfg.polish``, the
-    Levenberg-Marquardt refinement on the matched points), matched within ``cfg.inlier_px``,
+    Levenberg-Marquardt refinement on the mutually nearest pairs within ``polish_px``, default
+    ``cfg.inlier_px``), matched within ``cfg.inlier_px``,
     its confidence ``(n - 3) / (m - 3)`` and ``"low_confidence"`` flag, equation-11 fitness and
     RMS (px); ``evaluations`` so far (plus the polish's), wall-clock from ``t0``
     (``time.perf_counter``). Every search (EvoPose's and a peer's) ends here."""
     if cfg.polish:
-        s, nfev = _polish(s, model, image, K, cfg.inlier_px)
+        s, nfev = _polish(s, model, image, K, cfg.inlier_px if polish_px is None else polish_px, polish_score)
         evaluations += nfev
     pairs = match_points(s, model, image, K, cfg.inlier_px)
     n = len(pairs)
@@ -538,7 +582,12 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
             fp = mutual_fitness(Xp, model, image, K, cfg.tau_end, _visible(cfg, True), cfg.final_squared)
             evals += nf + len(Xp)
             best_s = Xp[int(np.argmin(fp))].copy()
-    res = finish_pose(best_s, model, image, K, cfg, evals, t0)
+    score = None
+    if cfg.finish_accept == "mutual":
+        from agents.skills.evopose_problem import mutual_fitness
+
+        score = lambda y: float(mutual_fitness(y, model, image, K, cfg.tau_end, _visible(cfg, True), True)[0])  # noqa: E731
+    res = finish_pose(best_s, model, image, K, cfg, evals, t0, polish_px=cfg.finish_polish_px, polish_score=score)
     res.generations = int(gens)
     return res
 

@@ -162,3 +162,62 @@ def test_new_stage_settings_are_checked():
         EvoPoseConfig(final_polish=-1)
     with pytest.raises(ValueError, match="final_polish"):
         EvoPoseConfig(final_polish_steps=0)
+
+
+def _noisy_bar_and_its_least_squares_pose():
+    # the bar at 2 px noise: on its true correspondences the least-squares pose leaves a
+    # residual above 3 px, so a polish matching within 3 px fits a subset of the pairs
+    from scipy.optimize import least_squares
+
+    from agents.skills.evopose_problem import project
+    from agents.skills.evopose_scenes import bar
+
+    K = make_intrinsics(800.0, 320.0, 240.0)
+    rng = np.random.default_rng(28)
+    R = rotation_matrices([rng.uniform(-np.pi, np.pi, 3)])[0]
+    t = np.array([0.05, -0.03, 1.4])
+    sc = synthesize_image(bar(), R, t, K, rng, noise_px=2.0)
+    real = sc.labels >= 0
+    X, P = bar().points[sc.labels[real]], sc.image_points[real]
+    sol = least_squares(lambda x: (project(x, X, K)[0][0] - P).ravel(), chromosome_from_pose(R, t),
+                        method="lm", xtol=1e-12, ftol=1e-12)
+    assert np.linalg.norm(sol.fun.reshape(-1, 2), axis=1).max() > 3.0
+    return K, sc, bar().points, sol.x
+
+
+def test_finishing_polish_within_6px_keeps_the_least_squares_pose():
+    from agents.skills.evopose import finish_pose
+    from agents.skills.evopose_problem import mutual_fitness, pose_from_chromosome
+
+    K, sc, model, s_ls = _noisy_bar_and_its_least_squares_pose()
+    R_ls = pose_from_chromosome(s_ls)[0]
+    cfg = EvoPoseConfig()
+    score = lambda y: float(mutual_fitness(y, model, sc.image_points, K, 6.0, True, True)[0])  # noqa: E731
+    kept = finish_pose(s_ls, model, sc.image_points, K, cfg, 0, 0.0, polish_px=6.0, polish_score=score)
+    moved = finish_pose(s_ls, model, sc.image_points, K, cfg, 0, 0.0)  # 3 px, equation (11)
+    assert rotation_error_deg(kept.rotation, R_ls) < 0.01
+    assert rotation_error_deg(moved.rotation, R_ls) > 1.0
+
+
+def test_default_solve_ends_at_the_least_squares_pose_of_a_noisy_bar():
+    from agents.skills.evopose_problem import pose_from_chromosome
+
+    K, sc, model, s_ls = _noisy_bar_and_its_least_squares_pose()
+    R_ls, t_ls = pose_from_chromosome(s_ls)
+    syms = symmetry_rotations(model)
+    new = estimate_pose(model, sc.image_points, K, seed=0)
+    old = estimate_pose(model, sc.image_points, K, seed=0,
+                        config=EvoPoseConfig(finish_polish_px=None, finish_accept="eq11"))
+    assert rotation_error_deg(new.rotation, R_ls, syms) < 0.05
+    assert np.linalg.norm(new.translation - t_ls) < 1e-3
+    assert rotation_error_deg(old.rotation, R_ls, syms) > 1.0
+
+
+def test_finishing_polish_settings_are_checked():
+    import pytest
+
+    with pytest.raises(ValueError, match="finish_polish_px"):
+        EvoPoseConfig(finish_polish_px=0.0)
+    with pytest.raises(ValueError, match="finish_accept"):
+        EvoPoseConfig(finish_accept="l1")
+    assert EvoPoseConfig(finish_polish_px=None).finish_polish_px is None
