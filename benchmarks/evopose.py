@@ -14,10 +14,14 @@ fitness of equation (11) on numpy against torch.
    image points and |M| = 16 model points: numpy vs torch (CPU here; CUDA where present),
    evaluations per second and the ratio.
 
+3. **Clean scenes of more seeds** (``--clean-seeds N``): EvoPose and solvePnP on the true
+   correspondences on the clean scenes (no missing points, no false positives) of seeds
+   0..N-1, 18 a seed, so the clean figure rests on more than seed 0's 18 scenes.
+
 Run: ``python benchmarks/evopose.py [--quick] [--seeds N] [--methods ...] [--carry ...]
-[--no-throughput]``; ``--carry`` reads the named methods' per-scene rows from the previous
-results file instead of running them (checked to be the same scenes); results go to
-benchmarks/results/evopose.json.
+[--no-throughput] [--clean-seeds N]``; ``--carry`` reads the named methods' per-scene rows
+from the previous results file instead of running them (checked to be the same scenes);
+results go to benchmarks/results/evopose.json.
 """
 
 from __future__ import annotations
@@ -152,10 +156,13 @@ def carried_rows(path, methods, scenes) -> dict:
     return out
 
 
-def grid(seeds, budget: int, methods=METHODS, carry=(), carry_from=None) -> dict:
+def grid(seeds, budget: int, methods=METHODS, carry=(), carry_from=None, clean_only: bool = False) -> dict:
     """Every method on the same ``pose_grid`` scenes; per-scene rows and the tables. Methods in
-    ``carry`` are not run: their rows are read from ``carry_from`` (see :func:`carried_rows`)."""
+    ``carry`` are not run: their rows are read from ``carry_from`` (see :func:`carried_rows`).
+    ``clean_only``: only the clean scenes (no missing points, no false positives)."""
     K, scenes = grid_scenes(seeds)
+    if clean_only:
+        scenes = [s for s in scenes if s["missing_rate"] == 0 and s["false_positive_rate"] == 0]
     carried = carried_rows(carry_from, carry, scenes) if carry else {}
     methods = tuple(m for m in methods if m not in carried)
     rows = {mth: [] for mth in methods}
@@ -200,6 +207,7 @@ def grid(seeds, budget: int, methods=METHODS, carry=(), carry_from=None) -> dict
             "by_model": _rates(rr, "model"), "by_noise_px": _rates(rr, "noise_px"),
             "by_missing_rate": _rates(rr, "missing_rate"),
             "by_false_positive_rate": _rates(rr, "false_positive_rate"),
+            "by_seed": _rates(rr, "seed"),
             "rows": rr}
     return res
 
@@ -264,6 +272,9 @@ def main(argv=None) -> int:
                     help="methods not run but read, row by row, from --carry-from (same scenes, checked)")
     ap.add_argument("--carry-from", default=str(Path(__file__).resolve().parent / "results" / "evopose.json"))
     ap.add_argument("--no-throughput", action="store_true", help="skip the fitness throughput part")
+    ap.add_argument("--clean-seeds", type=int, default=0,
+                    help="also run evopose and solvePnP (true correspondences) on the clean scenes of "
+                         "seeds 0..N-1 (results under 'clean_seeds')")
     ap.add_argument("--no-write", action="store_true", help="print only")
     a = ap.parse_args(argv)
     seeds = range(1) if a.quick else range(a.seeds)
@@ -273,14 +284,35 @@ def main(argv=None) -> int:
     g = grid(seeds, budget, tuple(a.methods), tuple(a.carry), a.carry_from)
     g["wall_s_total"] = time.perf_counter() - t0
     res = {"grid": g, "quick": a.quick}
+    if a.clean_seeds:
+        t1 = time.perf_counter()
+        c = grid(range(a.clean_seeds), budget, ("evopose", "solvepnp_known_correspondences"), clean_only=True)
+        c["wall_s_total"] = time.perf_counter() - t1
+        res["clean_seeds"] = c
     if not a.no_throughput:
         res["fitness_throughput"] = throughput(sizes, 0.2 if a.quick else 1.0)
+    elif Path(a.carry_from).exists():  # keep the last measured throughput, marked as carried
+        import json
+
+        prev = json.loads(Path(a.carry_from).read_text())
+        if "fitness_throughput" in prev:
+            t = dict(prev["fitness_throughput"])
+            t.setdefault("from", f"run of {prev.get('date', '?')}, carried (this run used --no-throughput)")
+            res["fitness_throughput"] = t
     print(f"pose_grid seeds {list(seeds)}: {g['scenes']} scenes, budget {budget}, "
           f"{g['wall_s_total']:.0f} s")
     print(table(g))
+    if a.clean_seeds:
+        c = res["clean_seeds"]
+        print(f"clean scenes of seeds {c['seeds']}: {c['scenes']}, {c['wall_s_total']:.0f} s")
+        for mth, v in c["methods"].items():
+            n_ok = sum(r["success"] for r in v["rows"])
+            per = ", ".join(f"seed {k} {100 * x['success_rate']:.0f} %" for k, x in v["by_seed"].items())
+            print(f"  {mth}: {n_ok}/{len(v['rows'])} ({100 * v['success_rate']:.0f} %; {per}); median CPU "
+                  f"{1e3 * v['median_cpu_s']:.0f} ms")
     t = res.get("fitness_throughput", {"by_population": {}})
     for n, v in t["by_population"].items():
-        print(f"fitness eq.(11), N={n}: numpy {v['numpy_evals_per_s']:.3g}/s, torch ({t['device']}) "
+        print(f"fitness eq.(11){' (carried)' if 'from' in t else ''}, N={n}: numpy {v['numpy_evals_per_s']:.3g}/s, torch ({t['device']}) "
               f"{v['torch_evals_per_s']:.3g}/s, torch/numpy {v['torch_over_numpy']:.2f}x")
     if not a.no_write:
         path = write_results("evopose", res)

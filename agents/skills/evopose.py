@@ -89,10 +89,10 @@ Choices (the seed does not fix them):
   the truth and from 300 perturbed starts) the same 49, so 91 % is the bound and the clean
   aim of 95 % is above it. Of EvoPose's 9 failures, 5 are at the noise limit (the bound fails
   too: 2 px satellite 6.9 degrees off, 2 px bar 5.9, 5.1 and 15 degrees, 1 px bar 6.8 —
-  EvoPose 9.1, 9.3, 5.1, 75 and 6.8); 2 are correspondence ambiguities that no
-  correspondence-free score resolves, a pose with other correspondences fitting better than
-  the truth's own least-squares pose (the bar's rolled twin, seed 0 scene 84: 7 pairs,
-  9.4 against 13.5 px^2; the 2 px bar with two end corners swapped, seed 2 scene 97: 12
+  EvoPose 9.1, 9.3, 5.1, 75 and 6.8 degrees, with the change below 9.1, 5.9, 5.1, 75, 6.8);
+  2 are correspondence ambiguities that no correspondence-free score resolves, a pose with
+  other correspondences fitting better than the truth's own least-squares pose (the bar's
+  rolled twin, seed 0 scene 84: 7 pairs, 9.4 against 13.5 px^2; the 2 px bar with two end corners swapped, seed 2 scene 97: 12
   against 29 px^2); 2 are search failures, the truth scoring better than the answer (the
   noise-free bar of seed 1 scene 73, whose refined candidates stop 6-9 degrees off; the 2 px
   satellite of seed 2 scene 61, whose nearest cover rotation, 15 degrees off, is not among
@@ -102,9 +102,9 @@ Choices (the seed does not fix them):
   (other cover sets). What changed is the last polish of the global stage: it matched within
   ``inlier_px`` = 3 px, and at 2 px noise per axis a true pair lies beyond 3 px with
   probability exp(-9/8) = 32 % (beyond 6 px: 1 %), so it fitted a subset of the pairs and
-  ended degrees from the least-squares pose (seed 0's 2 px bar 9.3 degrees off, the
-  least-squares pose 5.9); its acceptance test, equation (11), an L1 sum, also refused
-  least-squares moves. It now matches within ``finish_polish_px`` = 6 px and is accepted when
+  ended degrees from the least-squares pose (seed 0's 2 px bar 9.3 degrees off against its
+  least-squares pose's 5.9; now 5.9); its acceptance test, equation (11), an L1 sum, also
+  refused least-squares moves. It now matches within ``finish_polish_px`` = 6 px and is accepted when
   the squared mutual score of the final ranking does not rise (``finish_accept``). Seed 0
   (chosen on): 86 -> 87 of the 92 solvable scenes, all 91 -> 92, clean 15/18 both (radii
   8 and 12 px: the same 87; 6 px with the equation-(11) test: 87, all 91); seeds 1 and 2
@@ -582,12 +582,14 @@ def _solve_with_cover(model, image, K, cfg: EvoPoseConfig, budget: int, n_rot: i
             fp = mutual_fitness(Xp, model, image, K, cfg.tau_end, _visible(cfg, True), cfg.final_squared)
             evals += nf + len(Xp)
             best_s = Xp[int(np.argmin(fp))].copy()
-    score = None
-    if cfg.finish_accept == "mutual":
-        from agents.skills.evopose_problem import mutual_fitness
+    from agents.skills.evopose_problem import mutual_fitness
 
-        score = lambda y: float(mutual_fitness(y, model, image, K, cfg.tau_end, _visible(cfg, True), True)[0])  # noqa: E731
-    res = finish_pose(best_s, model, image, K, cfg, evals, t0, polish_px=cfg.finish_polish_px, polish_score=score)
+    def ranking_score(y):  # the final ranking's score, which the last polish may not worsen
+        return float(mutual_fitness(y, model, image, K, cfg.tau_end, _visible(cfg, True), True)[0])
+
+    score = ranking_score if cfg.finish_accept == "mutual" else None
+    res = finish_pose(best_s, model, image, K, cfg, evals, t0, polish_px=cfg.finish_polish_px,
+                      polish_score=score)
     res.generations = int(gens)
     return res
 
