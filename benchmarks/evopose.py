@@ -83,7 +83,7 @@ PEERS = {
                "mutual score",
     "evopose_no_cover": "EvoPose without the global stage: EvoPoseConfig(pop_size=50, budget=10000, "
                         "cover_rotations=0), the EA alone from a random population (the default before "
-                        "issue 15)",
+                        "the global stage)",
     "cma": "CMA-ES (cma %s) on EvoPose's robust annealed fitness, its image genotype and box "
            "normalised to [0, 1], budget 10000 evaluations; x0 uniform in the box, sigma0 = 0.3 "
            "(cma's docs: the optimum within x0 +- 3 sigma0), popsize default 4 + 3 ln 6 = 9, "

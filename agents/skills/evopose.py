@@ -41,7 +41,7 @@ Choices (the seed does not fix them):
   ``confidence = clip((n - 3) / (m - 3), 0, 1)``: any 3 points can be fitted by some pose, so
   only matches beyond 3 are evidence. Below ``min_confidence`` the result carries the flag
   ``"low_confidence"`` (an image of false positives only gives such a result).
-- **Global stage (default, issue 15)**: a uniform SO(3) cover (500 rotations for 10 000
+- **Global stage (the default)**: a uniform SO(3) cover (500 rotations for 10 000
   evaluations) with two weak-perspective translation starts per rotation, the 60 best
   distinct candidates refined by batched Levenberg-Marquardt, the EA seeded with them, the
   final pose ranked by the one-to-one ``mutual`` fitness (:mod:`agents.skills.evopose_cover`).
@@ -62,7 +62,7 @@ Choices (the seed does not fix them):
   solvePnP solves and from 61 % to 83 % of the clean ones (the plain EA: 38 % and 78 %; on
   seed 1, not used to choose: 87 % / 83 %), at ~0.2 s CPU a solve on the loaded VM, 0.6x the
   plain EA's — so it is the default. See BENCHMARKS.md (EvoPose) for the figures and what is still missing.
-- **Second round (issue 15)**: of the 12 failures left on the solvable scenes, most were the
+- **Second round**: of the 12 failures left on the solvable scenes, most were the
   bar, and three causes were measured: (1) the cover's weak-perspective ICP puts an
   off-axis bar tilted in depth ~20 % too near even at the true rotation, so the truth's basin
   scored badly — the ICP now uses the full perspective model for the current scale and
@@ -83,7 +83,7 @@ Choices (the seed does not fix them):
   a false positive per corner) and clean bar scenes where the rolled twin fits better than
   the truth even in squared error (pose_grid seed 0 scene 84), which no correspondence-free
   score can tell apart.
-- **Third round (issue 15, clean scenes)**: the 54 clean scenes of ``pose_grid`` seeds 0-2
+- **Third round (clean scenes)**: the 54 clean scenes of ``pose_grid`` seeds 0-2
   (no missing points, no false positives): EvoPose solved 45, solvePnP with the true
   correspondences 49 — and the least-squares pose on the true correspondences (started at
   the truth and from 300 perturbed starts) the same 49, so 91 % is the bound and the clean
@@ -186,7 +186,7 @@ class EvoPoseConfig:
     Levenberg-Marquardt polish of the chosen pose (``None``: ``inlier_px``, as the plain EA
     and the tracking frames keep); ``finish_accept``: the score that polish must not worsen,
     ``"mutual"`` (the squared one-to-one score of the final ranking) or ``"eq11"``. The global
-    stage is the default since issue 15: see the module docstring ("Second round" and "Third
+    stage is the default: see the module docstring ("Second round" and "Third
     round" for the last six settings) and :mod:`agents.skills.evopose_cover` for what it
     measured and what still fails."""
 

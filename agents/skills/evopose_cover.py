@@ -55,7 +55,7 @@ nearby settings, so single points are noise. Of the remaining failures on solvab
 nearly all are still search failures (the truth scores better than the answer): the bar with
 missing corners or 2 px noise, and the cube with missing corners and false positives.
 
-Second round (issue 15; figures in :mod:`agents.skills.evopose`'s docstring): at the true
+Second round (figures in :mod:`agents.skills.evopose`'s docstring): at the true
 rotation the weak-perspective ICP still put an off-axis bar tilted in depth ~20 % too near;
 the ICP now fits ``u = c + s (xy - z r(c)) / (1 + z s / f)`` (``r(c)`` the ray of the image
 centre ``c``; exact for the current ``c`` and ``s``, so the iteration is a fixed point of the
