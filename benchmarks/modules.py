@@ -33,14 +33,14 @@ import numpy as np  # noqa: E402
 from benchmarks._common import rate, write_results  # noqa: E402
 from modules import (Genome, World, build, crossover, mutate, quadruped, random_genome,  # noqa: E402
                      remove, simulate)
-from modules.simulate import _worlds  # noqa: E402
+from modules.simulate import simulation_worlds  # noqa: E402
 
 
 def raw_stepping(genomes: list[Genome], seconds: float) -> tuple[float, float]:
     """(wall, CPU) seconds to build ``genomes`` (one world each) and step them ``seconds`` s
     raw, with no controller."""
     t0, c0 = time.perf_counter(), time.process_time()
-    worlds = _worlds(len(genomes))
+    worlds = simulation_worlds(len(genomes))
     robots = [build(g, w) for g, w in zip(genomes, worlds)]
     n = int(round(seconds / worlds[0].time_step))
     for w in worlds:
@@ -76,7 +76,7 @@ def controlled(genomes: list[Genome], seconds: float) -> tuple[float, float, flo
 
 def compare(name: str, genomes: list[Genome], seconds: float, reps: int) -> dict:
     """Interleave raw and controlled runs ``reps`` times; report the median of each."""
-    _worlds(len(genomes))          # open the clients before timing (both sides reuse them)
+    simulation_worlds(len(genomes))          # open the clients before timing (both sides reuse them)
     raw, ctl = [], []
     for _ in range(reps):
         raw.append(raw_stepping(genomes, seconds))

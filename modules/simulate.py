@@ -37,7 +37,7 @@ from modules.parts import HEAD
 from modules.phenotype import (WorldPool, apply_targets, build, head_poses, joint_states,
                                read_ranges, remove)
 
-__all__ = ["RolloutResult", "simulate", "evaluate_json"]
+__all__ = ["RolloutResult", "simulate", "evaluate_json", "simulation_worlds"]
 
 
 @dataclass
@@ -129,6 +129,13 @@ def simulate(genomes: list[Genome], seconds: float = 4.0, *, control_hz: float =
 #: this process's worlds for :func:`simulate` (default physics)
 _POOL = WorldPool()
 _worlds = _POOL.take
+
+
+def simulation_worlds(n: int) -> list:
+    """The first ``n`` of this process's pooled :class:`~modules.phenotype.World` objects that
+    :func:`simulate` steps (default physics; opened on first use), for callers that time raw
+    stepping of the same worlds (``benchmarks/modules.py``)."""
+    return _worlds(n)
 
 
 def evaluate_json(job: tuple) -> list[dict]:
