@@ -20,7 +20,7 @@ import pybullet as pb
 from modules.brain import sensor_inputs
 from modules.genome import Genome, layout
 from modules.parts import HEAD, MODULE_TYPES
-from modules.phenotype import SERVO_KP, Robot, head_poses, read_ranges
+from modules.phenotype import SERVO_KP, Robot, head_poses, read_ranges, read_ranges_apart
 
 __all__ = ["dof_keys", "module_links", "Padded", "pad_robots", "read_joints", "drive", "sense",
            "LOCK_TORQUE"]
@@ -71,6 +71,14 @@ class Padded:
             if locked is not None and keys is not None and locked[i]:
                 for j, key in enumerate(keys[i]):
                     self.locked[i, j] = key in locked[i]
+        self._forces: list | None = None
+
+    def forces(self) -> list[list[float]]:
+        """Motor torque per DOF (N m; :data:`LOCK_TORQUE` where locked) as lists, one per robot
+        (computed once: the arrays are not meant to change after padding)."""
+        if self._forces is None:
+            self._forces = np.where(self.locked, LOCK_TORQUE, self.max_torque).tolist()
+        return self._forces
 
 
 def pad_robots(robots: list[Robot], d: int, locked: list[set] | None = None,
@@ -83,31 +91,28 @@ def pad_robots(robots: list[Robot], d: int, locked: list[set] | None = None,
 def read_joints(robots: list[Robot], d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Joint angles (rad), velocities (rad/s) and applied motor torques (N m), ``(N, d)``."""
     n = len(robots)
-    q, qd, tau = np.zeros((n, d)), np.zeros((n, d)), np.zeros((n, d))
+    out = np.zeros((3, n, d))                  # angles, velocities, torques
+    get = pb.getJointStates
     for i, r in enumerate(robots):
         if not r.joints:
             continue
-        st = pb.getJointStates(r.body, r.joints, physicsClientId=r.world.client)
-        k = len(st)
-        q[i, :k] = [s[0] for s in st]
-        qd[i, :k] = [s[1] for s in st]
-        tau[i, :k] = [s[3] for s in st]
-    return q, qd, tau
+        st = get(r.body, r.joints, physicsClientId=r.world.client)
+        out[:, i, :len(st)] = np.array([(s[0], s[1], s[3]) for s in st], dtype=float).T
+    return out[0], out[1], out[2]
 
 
 def drive(robots: list[Robot], targets: np.ndarray, angles: np.ndarray, pad: Padded) -> None:
     """Send every robot its motor commands for joint ``targets`` ``(N, D)`` rad."""
     tgt = np.clip(targets, -pad.limits, pad.limits)
     vel = np.clip(SERVO_KP * (tgt - angles), -pad.max_speed, pad.max_speed)
-    vel = np.where(pad.locked, 0.0, vel)
-    force = np.where(pad.locked, LOCK_TORQUE, pad.max_torque)
+    vel = np.where(pad.locked, 0.0, vel).tolist()
+    force = pad.forces()
+    send, mode = pb.setJointMotorControlArray, pb.VELOCITY_CONTROL
     for i, r in enumerate(robots):
-        k = r.num_dof
+        k = len(r.joints)
         if k:
-            pb.setJointMotorControlArray(r.body, r.joints, pb.VELOCITY_CONTROL,
-                                         targetVelocities=vel[i, :k].tolist(),
-                                         forces=force[i, :k].tolist(),
-                                         physicsClientId=r.world.client)
+            send(r.body, r.joints, mode, targetVelocities=vel[i][:k], forces=force[i][:k],
+                 physicsClientId=r.world.client)
 
 
 def sense(robots: list[Robot], shared_world: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -117,6 +122,5 @@ def sense(robots: list[Robot], shared_world: bool) -> tuple[np.ndarray, np.ndarr
     if shared_world:
         ranges = read_ranges(robots, (pos, rot))
     else:
-        ranges = np.concatenate([read_ranges([r], (pos[i:i + 1], rot[i:i + 1]))
-                                 for i, r in enumerate(robots)]) if robots else np.zeros((0, 2))
+        ranges = read_ranges_apart(robots, (pos, rot))
     return pos, rot, sensor_inputs(ranges, rot, HEAD.sensor_range)

@@ -1,9 +1,10 @@
 """Private sandbox rollouts: a robot alone on a flat floor (the robot school, the viability
 test, re-learning after a fault), many candidates at once.
 
-Each candidate gets its own :class:`modules.World` (from a per-process pool, reset before
-every rollout: a rollout in a reset world equals one in a fresh world), so a candidate's result
-does not depend on the others in its batch; all candidates' brains are stepped as one
+Each candidate gets its own :class:`modules.World` (from a per-process pool, cleared before
+every rollout with :meth:`modules.World.clear`, which keeps the ground and the shapes and resets
+now and then: a rollout in a cleared or reset world equals one in a fresh world, bit for bit),
+so a candidate's result does not depend on the others in its batch; all candidates' brains are stepped as one
 :class:`modules.BrainBatch`, with the same control law and tick as the ecosystem
 (:mod:`ecosystem.control`). A *target* (a post like an energy source, or a box the size of a
 robot's head, like a mate) may stand ``distance`` m straight ahead of the head.
@@ -89,7 +90,7 @@ def rollout(genomes: list[Genome], seconds: float, *, substeps: int, target: str
     robots = []
     try:
         for w in worlds[:len(genomes)]:
-            w.reset()
+            w.clear()          # as good as a fresh world (modules.World.clear), cheaper
         robots = [build(g, w) for g, w in zip(genomes, worlds)]
         tgt_xy = []
         for r, w in zip(robots, worlds):
@@ -138,5 +139,5 @@ def rollout(genomes: list[Genome], seconds: float, *, substeps: int, target: str
                                      bool(bad), bool(collided[i])))
         return out
     finally:
-        for r in robots:      # the next rollout resets the world anyway
+        for r in robots:      # the next rollout clears the world anyway
             remove(r)

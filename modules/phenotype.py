@@ -7,7 +7,8 @@ building many robots does not create shapes without bound). :func:`build` create
 constraint counts return to their baseline. Measured: pybullet itself keeps about 6 kB per
 removed multibody until ``resetSimulation``; :meth:`World.reset` (run after every rollout
 in :func:`modules.simulate`) releases it, so memory stays bounded over build/remove/reset
-cycles (tested). A long-lived world that builds and removes robots without ever resetting
+cycles (tested); :meth:`World.clear` (the sandbox's, before every rollout) removes the bodies
+but keeps the ground and shapes, and resets after :data:`CLEAR_LIMIT` removals. A long-lived world that builds and removes robots without ever resetting
 (the ecosystem) should reset or reopen its world now and then.
 
 Body layout (see :mod:`modules.parts`): the head is the base link, centred in its cell. A
@@ -39,12 +40,14 @@ from modules.genome import Genome, layout, validate
 from modules.parts import CELL, FACE_DIRS, HEAD, MODULE_TYPES, face_rotation
 from modules.terrain import RoughTerrain, add_heightfield, terrain_heights
 
-__all__ = ["World", "WorldPool", "Robot", "build", "remove", "read_ranges", "head_poses",
-           "apply_targets", "joint_states", "TIME_STEP", "SOLVER_ITERATIONS", "SERVO_KP"]
+__all__ = ["World", "WorldPool", "Robot", "build", "remove", "read_ranges", "read_ranges_apart",
+           "head_poses", "apply_targets", "joint_states", "TIME_STEP", "SOLVER_ITERATIONS",
+           "SERVO_KP"]
 
 TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 50
 SERVO_KP = 8.0          # 1/s: commanded velocity per rad of position error
+CLEAR_LIMIT = 200       # World.clear resets after this many bodies removed since a reset
 YOKE_MASS = 0.01        # kg, taken from the joint module's mass
 
 
@@ -119,6 +122,35 @@ class World:
             self.plane = add_heightfield(c, self.terrain, friction=self.friction, heights=self._heights)
         self._shapes: dict[str, tuple[int, int, int, int]] = {}
         self.robots: list[Robot] = []
+        self._removed = 0          # bodies removed since this reset (see clear)
+        self._applied = (self.time_step, self.solver_iterations, self.friction)
+
+    def clear(self, max_removed: int = CLEAR_LIMIT) -> None:
+        """Empty the world for the next rollout as :meth:`reset` does, but cheaply: remove
+        every body except the ground, and keep the ground, the settings and the cached shapes
+        (about 0.1 ms against about 3 ms for a reset and the ground and shapes rebuilt). A
+        rollout in a cleared world is bit for bit the one in a fresh world (tested, link
+        states at every tick): removing a body removes its contact manifolds and broadphase
+        pairs, and bodies built after it get higher ids, so the solver meets the contacts in
+        the same order. Resets instead when more than ``max_removed`` bodies have been removed
+        since the last reset (pybullet keeps about 6 kB per removed multibody until then),
+        when the physics settings were changed since (they take effect at a reset) or when
+        the world holds constraints."""
+        c = self.client
+        bodies = [pb.getBodyUniqueId(i, physicsClientId=c)
+                  for i in range(pb.getNumBodies(physicsClientId=c))]
+        others = [b for b in bodies if b != self.plane]
+        if (self._removed + len(others) > max_removed or self.plane not in bodies
+                or self._applied != (self.time_step, self.solver_iterations, self.friction)
+                or pb.getNumConstraints(physicsClientId=c) > 0):
+            self.reset()
+            return
+        for b in others:
+            pb.removeBody(b, physicsClientId=c)
+        self._removed += len(others)
+        for r in self.robots:
+            r.removed = True
+        self.robots = []
 
     def shapes(self, type_name: str) -> tuple[int, int, int, int]:
         """(collision, visual) shapes of a module type, centred and offset by half a cell."""
@@ -293,6 +325,7 @@ def remove(robot: Robot) -> None:
         return
     pb.removeBody(robot.body, physicsClientId=robot.world.client)
     robot.removed = True
+    robot.world._removed += 1
     if robot in robot.world.robots:
         robot.world.robots.remove(robot)
 
@@ -321,13 +354,22 @@ def apply_targets(robot: Robot, targets: np.ndarray, angles: np.ndarray | None =
 
 def head_poses(robots: list[Robot]) -> tuple[np.ndarray, np.ndarray]:
     """Head positions ``(N, 3)`` (m) and rotation matrices ``(N, 3, 3)`` (head -> world)."""
-    pos = np.zeros((len(robots), 3))
-    rot = np.zeros((len(robots), 3, 3))
-    for i, r in enumerate(robots):
-        p, q = pb.getBasePositionAndOrientation(r.body, physicsClientId=r.world.client)
-        pos[i] = p
-        rot[i] = np.asarray(pb.getMatrixFromQuaternion(q)).reshape(3, 3)
+    if not robots:
+        return np.zeros((0, 3)), np.zeros((0, 3, 3))
+    get, mat = pb.getBasePositionAndOrientation, pb.getMatrixFromQuaternion
+    poses = [get(r.body, physicsClientId=r.world.client) for r in robots]
+    pos = np.array([p for p, _ in poses], dtype=float)
+    rot = np.array([mat(q) for _, q in poses], dtype=float).reshape(len(robots), 3, 3)
     return pos, rot
+
+
+def _rays(pos: np.ndarray, rot: np.ndarray) -> tuple[list, list]:
+    """Start and end points (lists of ``[x, y, z]``, two per head, sensor order) of the range
+    rays of heads at ``pos`` ``(N, 3)`` with rotations ``rot`` ``(N, 3, 3)``."""
+    dirs = np.einsum("nij,sj->nsi", rot, _SENSOR_DIRS)                          # (N, 2, 3)
+    start = pos[:, None, :] + dirs * (HEAD.size / 2 + 0.002)
+    end = start + dirs * HEAD.sensor_range
+    return start.reshape(-1, 3).tolist(), end.reshape(-1, 3).tolist()
 
 
 def read_ranges(robots: list[Robot], poses: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -339,13 +381,27 @@ def read_ranges(robots: list[Robot], poses: tuple[np.ndarray, np.ndarray] | None
     if any(r.world is not robots[0].world for r in robots):
         raise ValueError("read_ranges takes robots of one world; call it once per world")
     pos, rot = poses if poses is not None else head_poses(robots)
-    dirs = np.einsum("nij,sj->nsi", rot, _SENSOR_DIRS)                          # (N, 2, 3)
-    start = pos[:, None, :] + dirs * (HEAD.size / 2 + 0.002)
-    end = start + dirs * HEAD.sensor_range
-    hits = pb.rayTestBatch(start.reshape(-1, 3).tolist(), end.reshape(-1, 3).tolist(),
-                           physicsClientId=robots[0].world.client)
+    start, end = _rays(pos, rot)
+    hits = pb.rayTestBatch(start, end, physicsClientId=robots[0].world.client)
     frac = np.array([h[2] if h[0] >= 0 else 1.0 for h in hits]).reshape(len(robots), 2)
     return frac * HEAD.sensor_range
+
+
+def read_ranges_apart(robots: list[Robot],
+                      poses: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """:func:`read_ranges` of robots that may each be in a world of its own (one ray batch per
+    robot, in its world): the same readings as ``read_ranges([r])`` for every robot ``r``, with
+    the ray geometry computed for all at once."""
+    if not robots:
+        return np.zeros((0, 2))
+    pos, rot = poses if poses is not None else head_poses(robots)
+    start, end = _rays(pos, rot)
+    frac = []
+    for i, r in enumerate(robots):
+        for h in pb.rayTestBatch(start[2 * i:2 * i + 2], end[2 * i:2 * i + 2],
+                                 physicsClientId=r.world.client):
+            frac.append(h[2] if h[0] >= 0 else 1.0)
+    return np.array(frac).reshape(len(robots), 2) * HEAD.sensor_range
 
 
 _ANG = np.asarray(HEAD.sensor_angles)

@@ -8,6 +8,7 @@ import pytest
 
 from modules import (CELL, HEAD, JOINT, BrainParams, Genome, Node, World, WorldPool, apply_targets,
                      build, joint_states, random_genome, read_ranges, remove, snake)
+from modules.phenotype import read_ranges_apart
 
 
 @pytest.fixture
@@ -152,3 +153,90 @@ def test_memory_is_bounded_over_build_remove_reset_cycles(world):
         round_()
     assert _rss_mb() - before < 3.0
     assert pb.getNumBodies(physicsClientId=world.client) == 1   # the ground only
+
+
+def _driven_run(world, g, obstacle, steps=48):
+    """Build ``g`` (and a static box ahead when ``obstacle``), drive its joints with a fixed
+    sinusoid for ``steps`` steps and return every link's position, orientation and velocities
+    at every step."""
+    r = build(g, world)
+    c = world.client
+    if obstacle:
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.05] * 3, physicsClientId=c)
+        pb.createMultiBody(0, col, -1, [0.25, 0.0, 0.055], physicsClientId=c)
+    rows = []
+    links = list(range(r.links))
+    for k in range(steps):
+        if r.joints:
+            apply_targets(r, r.limits * np.sin(0.2 * k + np.arange(r.num_dof)))
+        world.step()
+        st = pb.getLinkStates(r.body, links, computeLinkVelocity=1, physicsClientId=c)
+        base = pb.getBasePositionAndOrientation(r.body, physicsClientId=c)
+        rows.append([x for s in st for v in (s[0], s[1], s[6], s[7]) for x in v]
+                    + list(base[0]) + list(base[1]))
+    return np.array(rows)
+
+
+def test_a_rollout_in_a_cleared_world_equals_one_in_a_fresh_world():
+    # World.clear removes the bodies but keeps the ground and the shapes (no resetSimulation);
+    # every link state at every step must match a fresh world's bit for bit, whatever ran
+    # there before (other bodies, obstacles left standing, a reset on the way).
+    gs = [random_genome(np.random.default_rng(s), max_modules=6, min_modules=3)
+          for s in (21, 22, 23)]
+    cases = [(g, obstacle) for g in gs for obstacle in (False, True)]
+    fresh = []
+    for g, obstacle in cases:
+        with World(time_step=1 / 120, solver_iterations=20) as w:
+            fresh.append(_driven_run(w, g, obstacle))
+    w = World(time_step=1 / 120, solver_iterations=20)
+    try:
+        for rnd in range(2):
+            for i in (range(len(cases)) if rnd == 0 else reversed(range(len(cases)))):
+                w.clear()
+                assert pb.getNumBodies(physicsClientId=w.client) == 1 and w.robots == []
+                got = _driven_run(w, *cases[i])
+                assert np.array_equal(got, fresh[i]), f"case {i}, round {rnd}"
+    finally:
+        w.close()
+
+
+def test_clear_resets_after_many_removals_or_new_physics():
+    w = World()
+    try:
+        g = random_genome(np.random.default_rng(4), max_modules=4)
+        for _ in range(5):
+            remove(build(g, w))
+        shapes = dict(w._shapes)
+        w.clear(max_removed=5)
+        assert w._shapes == shapes and w._removed == 5           # kept: no reset
+        build(g, w)
+        w.clear(max_removed=5)                                  # 6 removed > 5: a reset
+        assert w._removed == 0 and w._shapes == {} and w.robots == []
+        w.time_step = 1 / 120                                   # new physics: a reset
+        build(g, w)
+        w.clear()
+        assert w._removed == 0
+        assert pb.getPhysicsEngineParameters(physicsClientId=w.client)["fixedTimeStep"] \
+            == pytest.approx(1 / 120)
+        assert pb.getNumBodies(physicsClientId=w.client) == 1
+    finally:
+        w.close()
+
+
+def test_ranges_of_robots_apart_are_those_of_each_alone():
+    worlds = [World() for _ in range(3)]
+    try:
+        gs = [random_genome(np.random.default_rng(s), max_modules=5) for s in range(3)]
+        robots = [build(g, w, yaw=0.3 * i) for i, (g, w) in enumerate(zip(gs, worlds))]
+        before = read_ranges_apart(robots)
+        c = worlds[1].client                            # a wall in front of the second robot
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.05, 3, 1], physicsClientId=c)
+        pb.createMultiBody(0, col, -1, [0.8, 0, 0.5], physicsClientId=c)
+        apart = read_ranges_apart(robots)
+        alone = np.concatenate([read_ranges([r]) for r in robots])
+        assert np.array_equal(apart, alone)
+        assert (apart[1] < before[1]).any()             # the wall is seen in its own world only
+        assert np.array_equal(apart[[0, 2]], before[[0, 2]])
+    finally:
+        for w in worlds:
+            w.close()
