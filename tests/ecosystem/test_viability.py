@@ -56,3 +56,50 @@ def test_a_locked_joint_does_not_follow_the_brain():
 def test_unknown_target_is_refused():
     with pytest.raises(ValueError, match="target must be one of"):
         rollout([_bent(False)], 0.5, substeps=8, target="food")
+
+
+def test_sandbox_rollouts_in_reused_worlds_equal_rollouts_in_fresh_worlds(monkeypatch):
+    # the sandbox clears its pooled worlds (modules.World.clear) instead of resetting them;
+    # every result must be the one of fresh worlds, in any order of bodies and targets
+    import numpy as np
+
+    from ecosystem import sandbox
+    from ecosystem.settings import PhysicsSettings
+    from modules import World, random_genome
+    from modules.operators import param_bounds, param_vector, with_params
+
+    rng = np.random.default_rng(7)
+    # a module on the head's front face is in the range sensors' view from the first tick
+    front = Genome(Node("head", 0, (), {"front": Node("joint", 0, (0.8, 0.0, 0.0, 0.8, 1.5, 0.0),
+                                                      {"front": Node("brick")})}))
+    bodies = [random_genome(rng, max_modules=5, min_modules=3) for _ in range(2)] + [_bent(False),
+                                                                                    front]
+    brains = []
+    for g in bodies:
+        b, x = param_bounds(g), param_vector(g)
+        brains.append([g] + [with_params(g, x + rng.normal(0, 0.2, x.shape) * (b[:, 1] - b[:, 0]))
+                             for _ in range(2)])
+    plan = [(0, None), (0, "source"), (1, "mate"), (0, "mate"), (2, None), (2, "source"),
+            (1, None), (1, None), (3, None), (3, "mate"), (3, "mate")]
+    ph = PhysicsSettings(time_step=1 / 120, solver_iterations=20)
+
+    def run_plan():
+        return [rollout(brains[i], 0.5, substeps=4, target=t, physics=ph,
+                        check_self_collision=(i == 2)) for i, t in plan]
+
+    reused = run_plan()
+    opened = []
+
+    def fresh_worlds(n, time_step, solver_iterations):
+        ws = [World(time_step=time_step, solver_iterations=solver_iterations) for _ in range(n)]
+        opened.extend(ws)
+        return ws
+
+    monkeypatch.setattr(sandbox, "_worlds", fresh_worlds)
+    try:
+        fresh = run_plan()
+    finally:
+        for w in opened:
+            w.close()
+    assert reused == fresh
+    assert len({r.speed for rs in fresh for r in rs}) > 10   # the brains differ: a real test

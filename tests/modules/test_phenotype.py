@@ -156,9 +156,10 @@ def test_memory_is_bounded_over_build_remove_reset_cycles(world):
 
 
 def _driven_run(world, g, obstacle, steps=48):
-    """Build ``g`` (and a static box ahead when ``obstacle``), drive its joints with a fixed
-    sinusoid for ``steps`` steps and return every link's position, orientation and velocities
-    at every step."""
+    """Build ``g``, add a static box ahead when
+    ``obstacle``, drive the joints with a fixed sinusoid for ``steps`` steps (hold them at 0
+    when there is no obstacle: a body at rest keeps its contacts) and return every link's
+    position, orientation and velocities and the head's range readings at every step."""
     r = build(g, world)
     c = world.client
     if obstacle:
@@ -167,20 +168,18 @@ def _driven_run(world, g, obstacle, steps=48):
     rows = []
     links = list(range(r.links))
     for k in range(steps):
+        ranges = read_ranges([r])[0].tolist()
         if r.joints:
-            apply_targets(r, r.limits * np.sin(0.2 * k + np.arange(r.num_dof)))
+            apply_targets(r, r.limits * np.sin(0.2 * k + np.arange(r.num_dof)) * obstacle)
         world.step()
         st = pb.getLinkStates(r.body, links, computeLinkVelocity=1, physicsClientId=c)
         base = pb.getBasePositionAndOrientation(r.body, physicsClientId=c)
         rows.append([x for s in st for v in (s[0], s[1], s[6], s[7]) for x in v]
-                    + list(base[0]) + list(base[1]))
+                    + list(base[0]) + list(base[1]) + ranges)
     return np.array(rows)
 
 
-def test_a_rollout_in_a_cleared_world_equals_one_in_a_fresh_world():
-    # World.clear removes the bodies but keeps the ground and the shapes (no resetSimulation);
-    # every link state at every step must match a fresh world's bit for bit, whatever ran
-    # there before (other bodies, obstacles left standing, a reset on the way).
+def _cases():
     gs = [random_genome(np.random.default_rng(s), max_modules=6, min_modules=3)
           for s in (21, 22, 23)]
     cases = [(g, obstacle) for g in gs for obstacle in (False, True)]
@@ -188,6 +187,14 @@ def test_a_rollout_in_a_cleared_world_equals_one_in_a_fresh_world():
     for g, obstacle in cases:
         with World(time_step=1 / 120, solver_iterations=20) as w:
             fresh.append(_driven_run(w, g, obstacle))
+    return cases, fresh
+
+
+def test_a_rollout_in_a_cleared_world_equals_one_in_a_fresh_world():
+    # World.clear removes the bodies but keeps the ground and the shapes (no resetSimulation);
+    # every link state at every step must match a fresh world's bit for bit, whatever ran
+    # there before (other bodies, obstacles left standing, a reset on the way).
+    cases, fresh = _cases()
     w = World(time_step=1 / 120, solver_iterations=20)
     try:
         for rnd in range(2):
