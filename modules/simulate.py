@@ -123,7 +123,7 @@ def simulate(genomes: list[Genome], seconds: float = 4.0, *, control_hz: float =
         return out
     finally:
         for w in worlds:
-            w.reset()
+            w.clear()             # bit for bit a fresh world for the next rollout (World.clear)
 
 
 #: this process's worlds for :func:`simulate` (default physics)

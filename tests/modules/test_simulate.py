@@ -72,3 +72,19 @@ def test_bad_durations():
         simulate(gens(1), 1.0, settle=2.0)
     assert simulate([], 1.0) == []
     assert isinstance(Genome.from_json(gens(1)[0].to_json()), Genome)
+
+
+def test_pooled_worlds_reused_after_other_rollouts_give_a_fresh_pools_results(monkeypatch):
+    # simulate clears its pooled worlds after a rollout (World.clear, no resetSimulation); a
+    # genome rolled out after many others must give what a brand-new pool gives.
+    import importlib
+
+    from modules.phenotype import WorldPool
+    sim = importlib.import_module("modules.simulate")
+    target, others = gens(2, 40), gens(9, 60)
+    for k in range(0, 9, 3):
+        simulate(others[k:k + 3], 0.8)
+    reused = [r.to_dict() for r in simulate(target, 1.0)]
+    monkeypatch.setattr(sim, "_worlds", WorldPool().take)
+    fresh = [r.to_dict() for r in simulate(target, 1.0)]
+    assert reused == fresh
