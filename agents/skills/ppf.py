@@ -166,6 +166,26 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
   (~0.25 million KD-tree query points per benchmark scene in ICP, the 12-iteration fine ICP of
   8 poses on the dense model the largest share), the rest of the ray tests, and the per-vote
   work (``arctan2`` of alpha, expansion, ``bincount``).
+* fifth pass (2026-12-24, same machine beside another job; poses change, recall does not).
+  Profiled serially per benchmark scene (~0.96 s CPU): ICP 0.38 s (correspondence queries
+  0.15-0.17 s for ~0.2 million points, its ray tests 0.07-0.08 s, the rest arithmetic), the
+  pre-screen 0.14 s, verification 0.16 s, voting 0.21 s. The correspondence query already
+  has ``distance_upper_bound`` set to the current radius; ``eps=0.5``, leaf sizes 4-32 and
+  spatially sorted queries each save at most ~12 % per query point (~0.9 us here), so the
+  number of query points had to fall. Now (1) a pose leaves the ICP once its step moves no
+  model point by more than ``icp_tolerance = 1e-3`` diameters (in the fine ICP ~40 % of
+  the pose-iterations after the first lie below that; 3e-3 saved nothing more measurable);
+  (2) the first two thirds of each ICP's iterations (``icp_thin``: 2 of the 3 screening, 3
+  of the 5 coarse and 8 of the 12 fine ones) use every second model point; every third lost
+  the L-bracket of ``test_a_low_voted_partly_hidden_part_is_found_by_the_pre_screen``;
+  (3) the pre-screen scores every second voting model point (``prescreen_step = 2``).
+  Two screening ICP iterations instead of three also lost that L-bracket. Measured
+  alternating with the fourth pass in one process (``workers=-1``), two runs: benchmark
+  scenes 1.26 / 1.09 s -> 1.03 / 0.84 s median CPU (-18 / -23 %), 0.82 / 1.20 s -> 0.65 /
+  1.02 s wall; the early stop alone
+  1.15 s -> 1.11 s, the thinned ICP alone 1.25 s -> 1.08 s; dense scenes unchanged
+  (2.2-2.3 s CPU: their time is voting). Recall unchanged: 31/35, 27/29 at >= 25 %
+  visible, dense 5/6, the same misses. See BENCHMARKS.md.
 """
 
 from __future__ import annotations
@@ -498,6 +518,14 @@ class PPFMatcher:
     ``ray_image``: answer the occlusion test (ICP, screening, verification) from an image of
     the scene's ranges where it can (see ``_RayImage``; the answers, and so the poses, are
     those of the KD-tree test, which ``False`` uses for every ray).
+    ``icp_tolerance``: a pose leaves the ICP once its step moves no model point by more than
+    this fraction of the diameter (``|rotation| * diameter + |translation|``; per pose in a
+    batch); 0 keeps only the negligible-step rule (step under 1e-7).
+    ``icp_thin``: the first ``int(icp_thin * iterations)`` iterations of each ICP use every
+    second model point (coarse to fine; 0 turns it off).
+    ``prescreen_step``: the pre-screen scores every ``prescreen_step``-th voting model point.
+    ``icp_tolerance=0, icp_thin=0, prescreen_step=1`` is the matcher before the fifth pass
+    (module docstring), pose for pose.
     """
 
     def __init__(self, sampling_step: float = 0.05, distance_step: float = 0.05,
@@ -511,7 +539,8 @@ class PPFMatcher:
                  edge_weight: float = 3.0, segment_weight: float = 1.0,
                  probe_radius: float = 0.15, occlusion_icp: bool = True,
                  n_prescreen: int = 256, n_extra: int = 32, workers: int = -1,
-                 ray_image: bool = True) -> None:
+                 ray_image: bool = True, icp_tolerance: float = 1e-3,
+                 icp_thin: float = 0.67, prescreen_step: int = 2) -> None:
         for name, val in (("sampling_step", sampling_step), ("distance_step", distance_step)):
             if not 0 < val < 1:
                 raise ValueError(f"{name} must be in (0, 1) (a fraction of the model diameter), "
@@ -564,6 +593,15 @@ class PPFMatcher:
                              f"{workers!r}")
         self.workers = int(workers)
         self.ray_image = bool(ray_image)
+        if icp_tolerance < 0:
+            raise ValueError(f"icp_tolerance must be >= 0, got {icp_tolerance}")
+        if not 0 <= icp_thin < 1:
+            raise ValueError(f"icp_thin must be in [0, 1), got {icp_thin}")
+        self.icp_tolerance = float(icp_tolerance)
+        self.icp_thin = float(icp_thin)
+        if prescreen_step < 1:
+            raise ValueError(f"prescreen_step must be >= 1, got {prescreen_step}")
+        self.prescreen_step = int(prescreen_step)
         self._segment_cache: tuple | None = None
         self.diameter: float | None = None
         self._m: _Model | None = None
@@ -774,7 +812,7 @@ class PPFMatcher:
                 clusters = [clusters[i] for i in sel]
             if self.screen_icp > 0:
                 cand = self._icp(cand, m.points, m.normals, sd, sdn, tree, view,
-                                 self.screen_icp, rays)
+                                 self.screen_icp, rays, thin=self._thin(self.screen_icp))
             sc = self._verify(cand, sd, sdn, tree, view, rays, coarse=True)
             keep = np.sort(np.argsort(-sc, kind="stable")[: self.n_refine])
             clusters = [clusters[i] for i in keep]
@@ -789,11 +827,12 @@ class PPFMatcher:
                              for V in [T] + ([T @ F for F in self._flips()]
                                              if self.check_flips else [])])
         per = len(variants) // len(heads)
-        coarse = self._icp(variants, m.points, m.normals, sd, sdn, tree, view, 5, rays)
+        coarse = self._icp(variants, m.points, m.normals, sd, sdn, tree, view, 5, rays,
+                           thin=self._thin(5))
         scores = self._verify(coarse, sd, sdn, tree, view, rays)
         best = coarse[np.arange(len(heads)) * per + scores.reshape(len(heads), per).argmax(1)]
         fine = self._icp(best, m.dense, m.dense_normals, sd, sdn, tree, view,
-                         self.icp_iterations, rays)
+                         self.icp_iterations, rays, thin=self._thin(self.icp_iterations))
         for R, support, (_, votes) in zip(fine, self._verify(fine, sd, sdn, tree, view, rays),
                                           heads):
             support = float(support)
@@ -1015,6 +1054,10 @@ class PPFMatcher:
         T[:, :3, 3] = tt
         return [(T[c], float(W[c])) for c in range(k)]
 
+    def _thin(self, iterations: int) -> int:
+        """Leading ICP iterations on every second model point (``icp_thin`` of them)."""
+        return int(self.icp_thin * iterations)
+
     def _flips(self) -> list[np.ndarray]:
         """180-degree turns about the model's principal axes through its centroid."""
         m = self._m
@@ -1030,12 +1073,20 @@ class PPFMatcher:
 
     def _icp(self, T: np.ndarray, model: np.ndarray, model_normals: np.ndarray,
              sd: np.ndarray, sdn: np.ndarray, tree: cKDTree, view: np.ndarray,
-             iterations: int, rays: tuple | None = None) -> np.ndarray:
+             iterations: int, rays: tuple | None = None, thin: int = 0,
+             tolerance: float | None = None) -> np.ndarray:
         """Trimmed point-to-plane ICP of the model points that face ``view`` onto the scene;
         correspondences need compatible normals (within 60 degrees). ``T`` is one pose
         ``(4, 4)`` or a batch ``(V, 4, 4)``; a batch is refined together (one KD-tree query and
         one batched 6x6 solve per iteration for all poses), each pose exactly as it would be
-        alone: it stops moving once it has fewer than 6 correspondences or a negligible step."""
+        alone: it stops moving once it has fewer than 6 correspondences or a negligible step.
+
+        ``thin``: the first ``thin`` iterations use every second model point (coarse to
+        fine). ``tolerance`` (default ``icp_tolerance``): a pose also stops once its step moves
+        no model point by more than ``tolerance * diameter`` (bounded by ``|rotation| *
+        diameter + |translation|``); 0 keeps only the negligible-step rule."""
+        if tolerance is None:
+            tolerance = self.icp_tolerance
         single = T.ndim == 2
         T = np.array(T, dtype=float).reshape(-1, 4, 4)
         nv, nm = len(T), len(model)
@@ -1049,8 +1100,9 @@ class PPFMatcher:
                 break
             Ta = T[av]
             Rt = Ta[:, :3, :3].transpose(0, 2, 1)
-            p = model @ Rt + Ta[:, None, :3, 3]
-            pn = model_normals @ Rt
+            mp, mpn = (model[::2], model_normals[::2]) if it < thin else (model, model_normals)
+            p = mp @ Rt + Ta[:, None, :3, 3]
+            pn = mpn @ Rt
             facing = ((view - p) * pn).sum(axis=2) > 0
             vid = np.nonzero(facing)[0]
             src, nsrc = p[facing], pn[facing]
@@ -1112,7 +1164,12 @@ class PPFMatcher:
             tgt = av[sel][upd]
             T[tgt] = np.einsum("vij,vjk->vik", D[upd], T[tgt])
             radius = max(radius * 0.6, floor)
-            active[av[sel][np.linalg.norm(x, axis=1) < 1e-7]] = False
+            stop = np.linalg.norm(x, axis=1) < 1e-7
+            if tolerance > 0:
+                # converged: no model point moves by more than the tolerance
+                stop |= (np.linalg.norm(x[:, :3], axis=1)
+                         + np.linalg.norm(x[:, 3:], axis=1) / self.diameter) < tolerance
+            active[av[sel][stop]] = False
         return T[0] if single else T
 
     def _quick_scores(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree,
@@ -1126,8 +1183,9 @@ class PPFMatcher:
         if len(T) == 0:
             return np.zeros(0)
         Rt = T[:, :3, :3].transpose(0, 2, 1)
-        p = m.points @ Rt + T[:, None, :3, 3]
-        n = m.normals @ Rt
+        k = self.prescreen_step
+        p = m.points[::k] @ Rt + T[:, None, :3, 3]
+        n = m.normals[::k] @ Rt
         facing = np.einsum("kij,kij->ki", n, view - p) > 0
         pid = np.nonzero(facing)[0]
         p, n = p[facing], n[facing]
@@ -1138,7 +1196,7 @@ class PPFMatcher:
         behind, front = self._ray_test(p, ~support, view, rays, 2 * tol)
         w = (support.astype(float) - self.unexplained_weight * (~support & ~front)
              - (behind & ~support))
-        return np.bincount(pid, weights=w, minlength=len(T)) / len(m.points)
+        return np.bincount(pid, weights=w, minlength=len(T)) / len(m.points[::k])
 
     def _ray_test(self, p: np.ndarray, need: np.ndarray, view: np.ndarray,
                   rays: tuple, tol: float

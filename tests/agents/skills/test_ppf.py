@@ -419,3 +419,85 @@ def test_ray_image_changes_nothing():
     for (A, a), (B, b) in zip(with_image, without):
         np.testing.assert_array_equal(A, B)
         assert a == b
+
+
+def _icp_case():
+    """The camera-facing half of an L-bracket's dense cloud posed in front of the camera as the
+    whole scene, and a start pose turned 4 degrees about the model origin and moved 5 % of
+    the diameter off the truth."""
+    from scipy.spatial import cKDTree
+
+    mesh, p, n = _model("lbracket")
+    m = PPFMatcher(0.05, 0.05, 30).fit(p, n)
+    rng = np.random.default_rng(5)
+    gt = _pose(rng)
+    sd = m._m.dense @ gt[:3, :3].T + gt[:3, 3]
+    sdn = m._m.dense_normals @ gt[:3, :3].T
+    seen = np.einsum("ij,ij->i", sdn, -sd) > 0            # the side facing the camera
+    sd, sdn = sd[seen], sdn[seen]
+    D = np.eye(4)
+    D[:3, :3] = Rotation.from_rotvec(np.deg2rad(4) * np.array([0.6, 0.8, 0.0])).as_matrix()
+    D[:3, 3] = 0.05 * m.diameter * np.array([0.0, 0.6, 0.8])
+    r = np.linalg.norm(sd, axis=1)
+    rays = (cKDTree(sd / r[:, None]), r, 0.75 * m.sampling_step * m.diameter / np.median(r))
+    return m, p, gt, gt @ D, sd, sdn, cKDTree(sd), rays
+
+
+def test_an_early_stopped_icp_ends_within_its_tolerance_of_the_full_icp():
+    m, p, gt, T0, sd, sdn, tree, rays = _icp_case()
+    args = (m._m.dense, m._m.dense_normals, sd, sdn, tree, np.zeros(3))
+    full = m._icp(T0.copy(), *args, 12, rays, tolerance=0.0)
+    early = m._icp(T0.copy(), *args, 12, rays, tolerance=1e-3)
+    assert add_error(full, gt, p) / m.diameter < 0.005
+    assert not np.array_equal(early, full)          # it stopped before the full run ...
+    assert add_error(early, full, p) / m.diameter < 0.005   # ... close to where that ends
+    # a tolerance above the first step stops every pose after it: one iteration
+    np.testing.assert_array_equal(m._icp(T0.copy(), *args, 12, rays, tolerance=0.5),
+                                  m._icp(T0.copy(), *args, 1, rays, tolerance=0.0))
+    # per pose in a batch: a pose that stops does not change the others
+    batch = m._icp(np.stack([T0, gt]), *args, 12, rays, tolerance=1e-3)
+    np.testing.assert_array_equal(batch[0], early)
+    np.testing.assert_array_equal(batch[1], m._icp(gt.copy(), *args, 12, rays,
+                                                   tolerance=1e-3))
+
+
+def test_thinned_leading_icp_iterations_use_every_second_model_point():
+    m, p, gt, T0, sd, sdn, tree, rays = _icp_case()
+    mp, mn = m._m.dense, m._m.dense_normals
+    rest = (sd, sdn, tree, np.zeros(3))
+    np.testing.assert_array_equal(m._icp(T0.copy(), mp, mn, *rest, 3, rays, thin=3),
+                                  m._icp(T0.copy(), mp[::2], mn[::2], *rest, 3, rays))
+    full = m._icp(T0.copy(), mp, mn, *rest, 12, rays, tolerance=0.0)
+    thin = m._icp(T0.copy(), mp, mn, *rest, 12, rays, thin=8, tolerance=0.0)
+    assert not np.array_equal(thin, full)
+    assert add_error(thin, full, p) / m.diameter < 0.005
+    assert m._thin(3) == 2 and m._thin(5) == 3 and m._thin(12) == 8    # icp_thin = 0.67
+    assert PPFMatcher(icp_thin=0)._thin(12) == 0
+
+
+def test_the_thinned_pre_screen_still_ranks_the_true_pose_first():
+    m, p, gt, T0, sd, sdn, tree, rays = _icp_case()
+    rng = np.random.default_rng(7)
+    far = []
+    for _ in range(6):
+        D = np.eye(4)
+        D[:3, :3] = Rotation.random(random_state=rng.integers(2 ** 31)).as_matrix()
+        D[:3, 3] = rng.uniform(-0.3, 0.3, 3) * m.diameter
+        far.append(gt @ D)
+    T = np.stack([gt] + far)
+    q2 = m._quick_scores(T, sd, sdn, tree, np.zeros(3), rays)
+    m1 = PPFMatcher(0.05, 0.05, 30, prescreen_step=1).fit(*_model("lbracket")[1:])
+    q1 = m1._quick_scores(T, sd, sdn, tree, np.zeros(3), rays)
+    assert not np.array_equal(q1, q2)
+    assert np.argmax(q2) == 0 and np.argmax(q1) == 0
+    assert abs(q2[0] - q1[0]) < 0.1                 # the true pose scores about the same
+    assert q1[1:].max() < q1[0] - 0.5 and q2[1:].max() < q2[0] - 0.5
+
+
+def test_icp_and_pre_screen_options_are_validated():
+    with pytest.raises(ValueError, match="icp_tolerance"):
+        PPFMatcher(icp_tolerance=-1e-3)
+    with pytest.raises(ValueError, match="icp_thin"):
+        PPFMatcher(icp_thin=1.0)
+    with pytest.raises(ValueError, match="prescreen_step"):
+        PPFMatcher(prescreen_step=0)
