@@ -347,3 +347,18 @@ def test_ecosystem_pictures_degrade_without_the_new_records(tmp_path):
            for r in _eco_run(arms=("evolution",), positions=False).records if r.get("event") != "arena"]
     figs = _plot(eco_plot, [_run(old, config={"seeds": [0, 1]})], tmp_path / "old")
     assert "evolution.png" not in figs and "gallery.png" in figs
+
+
+def test_ecosystem_evolution_figure_of_a_one_seed_run_reads_the_summarys_interval(tmp_path):
+    # a one-seed run's summary has no per_seed: its gains are the kind's interval records
+    from experiments.kinds.ecosystem import plot as eco_plot
+
+    recs = [{"seed": 0, "event": "birth", "id": k, "parents": [] if k < 2 else [0, 1], "sim_s": float(t),
+             "tick": 30 * t, "newborn_speed": 0.01 * t, "num_modules": 3}
+            for k, t in enumerate(range(1, 40, 3))]
+    recs += [{"seed": 0, "tick": 30 * t, "sim_s": float(t), "population": 5, "intake_rate": 0.1,
+              "mean_energy": 5.0, "max_energy": 9.0, "births": 0, "deaths": 0, "miscarriages": 0,
+              "bank_modules": 20, "world_modules": 30, "diversity": 0.5} for t in range(0, 40, 5)]
+    summary = {"newborn_speed_gain": {"mean": 1.5, "ci95": None, "n": 1}, "control_newborn_speed_gain": None}
+    figs = _plot(eco_plot, [_run(recs, summary, config={"seeds": [0]})], tmp_path)
+    assert "evolution +1.500" in figs["evolution.png"]._suptitle.get_text()

@@ -268,6 +268,16 @@ def plot(runs, out_dir: Path) -> list[Path]:
     return paths
 
 
+def _gain(v) -> float | None:
+    """A seed's speed gain: a number, or the ``mean`` of the kind's interval record (what a
+    one-seed run's summary holds, having no ``per_seed``); None when absent."""
+    if isinstance(v, dict):
+        v = v.get("mean")
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    return float(v)
+
+
 def _evolution(plt, runs):
     """evolution.png: newborn speed, intake rate, newborn modules per time window, per arm."""
     if not any("newborn_speed" in r or "intake_rate" in r for run_ in runs for r in run_.records):
@@ -318,10 +328,10 @@ def _evolution(plt, runs):
                     seed_band(ax, centres, rows[name], label, c, marker="o", ms=3,
                               ls="-" if arm == EVOLUTION else "--")
         per = per_seed_summaries(run_.summary)
-        ev = [v.get("newborn_speed_gain") for v in per.values() if isinstance(v, dict)]
-        ct = [v.get("control_newborn_speed_gain") for v in per.values() if isinstance(v, dict)]
-        ev = [float(v) for v in ev if v is not None]
-        ct = [float(v) for v in ct if v is not None]
+        ev = [g for v in per.values() if isinstance(v, dict)
+              if (g := _gain(v.get("newborn_speed_gain"))) is not None]
+        ct = [g for v in per.values() if isinstance(v, dict)
+              if (g := _gain(v.get("control_newborn_speed_gain"))) is not None]
         if ev:
             txt = f"evolution {np.mean(ev):+.3f}"
             if ct:
