@@ -238,6 +238,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--reuse-opencv", action="store_true",
                     help="run only robosphere; keep OpenCV's figures from the --out file")
     args = ap.parse_args(argv)
+    if args.reuse_opencv and not Path(args.out).is_file():
+        ap.error(f"--reuse-opencv reads OpenCV's figures from --out, and {args.out} does not exist; "
+                 "give the results file of an earlier full run as --out")
     prev = json.loads(Path(args.out).read_text()) if args.reuse_opencv else None
     step = args.step if args.step is not None else (0.10 if args.quick else 0.05)
     n_scenes = args.scenes if args.scenes is not None else (2 if args.quick else 5)
