@@ -12,8 +12,8 @@ form ``capabilities_from_config``) builds one from locomotion, sensing, payload 
 skill figures, :func:`agents.capabilities.skill_blind` gives the robot a skill-blind allocator
 would assume, :func:`agents.capabilities.capabilities_record` writes it for reports. The
 ``negotiate`` kind's ``[[robots]]`` tables build it directly
-(``experiments.kinds.negotiate.schema.NegotiateRobot.build``). Bodies are not records of this kind:
-:class:`envs.task_world.RobotSpec` is a pymunk body (mass, radius, rays, power model) whose
+(``experiments.kinds.negotiate.schema.NegotiateRobot.build``). Bodies are not records of this
+kind: :class:`envs.task_world.RobotSpec` is a pymunk body (mass, radius, rays, power model) whose
 record at its current position and battery is :meth:`~envs.task_world.RobotSpec.to_robot`,
 and ``modules.Robot`` is a pybullet body. Arguments are checked with :mod:`common.checks`.
 
