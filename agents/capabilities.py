@@ -116,8 +116,8 @@ def capabilities_from_config(d: Mapping[str, Any], figures: Mapping[str, Mapping
                              ) -> Robot:
     """The robot of a config table (keys: name, position [m], speed [m/s], energy_per_m [J/m],
     terrain [kinds], rough_speed [m/s], rough_energy_per_m [J/m], sensor_range [m], footprint [m,
-    0 = none], payload [kg], skills [names], skill_figures {skill: variant | {run = DIR} | {file = PATH, variant = V}}, battery [J],
-    cost_per_s, origin). Each named skill's figure is *measured*: the default variant of
+    0 = none], payload [kg], skills [names], skill_figures {skill: variant | {run = DIR} |
+    {file = PATH, variant = V}}, battery [J], cost_per_s, origin). Each named skill's figure is *measured*: the default variant of
     ``figures`` (the bundled figures file unless given) or the source ``skill_figures`` names."""
     if not isinstance(d, Mapping):
         raise TypeError(f"a robot must be a table, got {d!r}")
