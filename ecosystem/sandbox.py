@@ -4,8 +4,8 @@ test, re-learning after a fault), many candidates at once.
 Each candidate gets its own :class:`modules.World` (from a per-process pool, cleared before
 every rollout with :meth:`modules.World.clear`, which keeps the ground and the shapes and resets
 now and then: a rollout in a cleared or reset world equals one in a fresh world, bit for bit),
-so a candidate's result does not depend on the others in its batch; all candidates' brains are stepped as one
-:class:`modules.BrainBatch`, with the same control law and tick as the ecosystem
+so a candidate's result does not depend on the others in its batch; all candidates' brains are
+stepped as one :class:`modules.BrainBatch`, with the same control law and tick as the ecosystem
 (:mod:`ecosystem.control`). A *target* (a post like an energy source, or a box the size of a
 robot's head, like a mate) may stand ``distance`` m straight ahead of the head.
 

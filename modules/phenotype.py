@@ -5,11 +5,12 @@ plane, fixed physics settings and a cache of collision/visual shapes (one per mo
 building many robots does not create shapes without bound). :func:`build` creates a
 :class:`Robot` (one multibody) and :func:`remove` deletes it; the tests check that body and
 constraint counts return to their baseline. Measured: pybullet itself keeps about 6 kB per
-removed multibody until ``resetSimulation``; :meth:`World.reset` (run after every rollout
-in :func:`modules.simulate`) releases it, so memory stays bounded over build/remove/reset
-cycles (tested); :meth:`World.clear` (the sandbox's, before every rollout) removes the bodies
-but keeps the ground and shapes, and resets after :data:`CLEAR_LIMIT` removals. A long-lived world that builds and removes robots without ever resetting
-(the ecosystem) should reset or reopen its world now and then.
+removed multibody until ``resetSimulation``; :meth:`World.reset` releases it, so memory
+stays bounded over build/remove/reset cycles (tested). :meth:`World.clear` (what
+:func:`modules.simulate` and the ecosystem's sandbox run between rollouts) removes the bodies
+but keeps the ground and shapes, and resets after :data:`CLEAR_LIMIT` removals. A long-lived
+world that builds and removes robots without ever resetting (the ecosystem) should reset or
+reopen its world now and then.
 
 Body layout (see :mod:`modules.parts`): the head is the base link, centred in its cell. A
 brick is one link on a fixed joint. A joint module is two links: a massless-looking "yoke"

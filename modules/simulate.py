@@ -10,9 +10,10 @@ Choice: one world per robot rather than many robots in one world, because a robo
 then does not depend on which other robots share its batch (in a shared world the offset
 position alone changes the floating-point result), so a genome's fitness is the same
 whatever the batching, chunking or evaluator; the cost of stepping N small worlds is about
-that of one world with N bodies. The worlds come from a per-process pool and are reset
-(``resetSimulation`` and the same set-up) after each rollout, because opening a client is
-~50x slower than a reset; a rollout in a reset world equals one in a fresh world.
+that of one world with N bodies. The worlds come from a per-process pool and are cleared
+after each rollout (:meth:`modules.World.clear`: bodies removed, ground and shapes kept, a
+full ``resetSimulation`` now and then), because opening a client is ~50x slower; a rollout
+in a cleared world equals one in a fresh world (tested).
 
 Fitness (choice): *forward speed* = displacement of the head along +x (the direction the
 head faces at build) from the end of a settling time ``settle`` to the end, divided by that
