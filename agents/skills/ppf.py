@@ -201,6 +201,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from agents.skills.pointcloud import voxel_downsample
+from agents.skills.ppf_voting import cell_grid, greedy_clusters, vote_references
 
 __all__ = ["PPFMatcher", "ppf_feature", "pair_alpha", "MIN_POINTS"]
 
@@ -497,7 +498,7 @@ class _Model:
     ref: np.ndarray           # model reference index of each sorted pair
     alpha: np.ndarray         # alpha_m of each sorted pair
     code: np.ndarray          # ``(ref * 2 n_angle + floor(a)) * _FRAC + frac(a) * _FRAC`` per
-                              # sorted pair, ``a = (alpha_m + pi) / d_angle`` (see _vote)
+                              # sorted pair, ``a = (alpha_m + pi) / d_angle`` (see ppf_voting)
     table: tuple[np.ndarray, np.ndarray] | None   # dense key -> (first pair, count) lookup
     max_dist_bin: int         # largest distance bin of any model pair
     dense: np.ndarray         # denser model cloud for ICP / verification
@@ -853,135 +854,59 @@ class PPFMatcher:
         """One hypothesis per scene reference point: the peak of its ``(m_r, alpha)``
         accumulator, as a ``(R, 4, 4)`` pose array and the peak's votes.
 
-        Reference points are taken in blocks; a block's pairs come from one KD-tree range
-        query against the scene (no Python loop per reference point), its votes are expanded
-        with ``np.repeat`` and counted with one ``np.bincount`` into a dense ``(block, n_model,
-        2 n_angle)`` accumulator. ``alpha = alpha_m - alpha_s`` is binned exactly as
-        ``floor((alpha + pi) / d_angle) mod n_angle`` without forming ``alpha`` per vote: with
-        ``a = (alpha_m + pi) / d_angle`` and ``t = -alpha_s / d_angle`` (both mod ``n_angle``),
-        ``floor(a + t) = floor(a) + floor(t) + [frac(a) + frac(t) >= 1]``, which lies in
-        ``[0, 2 n_angle)``; the model's ``floor(a)`` is pre-packed with its reference index
-        (``_Model.code``) and the two halves of the accumulator are folded afterwards.
+        The pairs, keys and votes of each reference point are one compiled loop
+        (:func:`agents.skills.ppf_voting.vote_references`), run on chunks of reference points.
+        ``alpha = alpha_m - alpha_s`` is binned exactly as ``floor((alpha + pi) / d_angle) mod
+        n_angle`` without forming ``alpha`` per vote: with ``a = (alpha_m + pi) / d_angle`` and
+        ``t = -alpha_s / d_angle`` (both mod ``n_angle``), ``floor(a + t) = floor(a) + floor(t)
+        + [frac(a) + frac(t) >= 1]``, which lies in ``[0, 2 n_angle)``; the model's ``floor(a)``
+        is pre-packed with its reference index (``_Model.code``) and the two halves of each
+        accumulator row are folded before its peak is taken.
         """
         m = self._m
         nm, na = len(m.points), self.angle_bins
         refs = np.arange(0, len(ss), self.scene_ref_step)
         nr = len(refs)
-        tree = cKDTree(ss)
         Rs_ref = _align_to_x(ssn[refs])
         best_mr = np.zeros(nr, dtype=np.int64)
         best_ab = np.zeros(nr, dtype=np.int64)
         best_v = np.zeros(nr)
-        width = nm * 2 * na                                   # accumulator cells per reference
-        per_block = max(1, min(nr, self.max_votes_per_block // width))
-        dd = 1.0 / (self.distance_step * self.diameter)
-        ia = 1.0 / self.angle_step
-        space = self._key_space()
         # pairs longer than the model's longest distance bin have no key in the table
         radius = min(self.diameter, (m.max_dist_bin + 1) * self.distance_step * self.diameter)
-        # coordinates as separate 1-D arrays: a gather from a 1-D array is several times
-        # cheaper than one of rows from an (N, 3) array, and the pair arithmetic is elementwise
-        # cheaper still in float32 (points relative to their mean): a feature or alpha moves
-        # by ~1e-7 of a bin, so a pair changes bin only when it lies that close to a border
+        # the pair arithmetic in float32 (points relative to their mean): a feature or alpha
+        # moves by ~1e-7 of a bin, so a pair changes bin only when it lies that close to a border
         f32 = np.float32
-        P = [np.ascontiguousarray(ss[:, c] - ss[:, c].mean(), dtype=f32) for c in range(3)]
-        N = [np.ascontiguousarray(ssn[:, c], dtype=f32) for c in range(3)]
-        RY = [np.ascontiguousarray(Rs_ref[:, 1, c], dtype=f32) for c in range(3)]
-        RZ = [np.ascontiguousarray(Rs_ref[:, 2, c], dtype=f32) for c in range(3)]
-        dd, ia = f32(dd), f32(ia)
-        kt = np.int32 if (space + 1) * na < 2 ** 31 else np.int64   # packed key dtype
-        lut = _AngleBins.get(na, ia)
+        P = np.stack([ss[:, c] - ss[:, c].mean() for c in range(3)], axis=1).astype(f32)
+        N = np.ascontiguousarray(ssn, dtype=f32)
+        RY = np.ascontiguousarray(Rs_ref[:, 1], dtype=f32)
+        RZ = np.ascontiguousarray(Rs_ref[:, 2], dtype=f32)
+        lut = _AngleBins.get(na, f32(1.0 / self.angle_step))
+        order, keys, lo, dims = cell_grid(ss, radius)
+        first, count = m.table if m.table is not None else (np.zeros(0, np.int32),) * 2
+        # the scene in grid order, and each reference point's place in it
+        X = np.ascontiguousarray(ss[order], dtype=float)
+        P, N = P[order], N[order]
+        pos = np.argsort(order)[refs]
 
-        def block(r0: int) -> None:
-            r1 = min(nr, r0 + per_block)
-            blk = refs[r0:r1]
-            pairs = cKDTree(ss[blk]).sparse_distance_matrix(tree, radius,
-                                                            output_type="ndarray")
-            pr = pairs["i"]                                   # local reference index
-            pi = pairs["j"]
-            keep = pi != blk[pr]
-            pr, pi = pr[keep], pi[keep]
-            if len(pr) == 0:
-                return
-            gr = blk[pr]                                      # global reference index
-            d = [P[c][pi] - P[c][gr] for c in range(3)]
-            d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-            n1 = [N[c][gr] for c in range(3)]
-            n2 = [N[c][pi] for c in range(3)]
-            c12 = np.clip(n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2], -1.0, 1.0)
-            dot1 = n1[0] * d[0] + n1[1] * d[1] + n1[2] * d[2]
-            dot2 = n2[0] * d[0] + n2[1] * d[1] + n2[2] * d[2]
-            # quantised feature (eq. 4), packed as in fit
-            dn = np.sqrt(d2)
-            k = (dn * dd).astype(kt)                   # all >= 0: truncation = floor
-            # the angle bins from their cosines by a table lookup (see _AngleBins): arctan2
-            # per pair was a third of the voting time; the few cosines within 1e-5 of a bin
-            # edge get the arctan2 bin, so the keys are exactly those of arctan2
-            inv = f32(1.0) / np.maximum(dn, f32(1e-30))
-            b = lut.bins(dot1 * inv)
-            fix = np.flatnonzero(b < 0)
-            b[fix] = (_angle_from_dot(dot1[fix], d2[fix]) * ia).astype(np.int8)
-            k = k * na + b
-            b = lut.bins(dot2 * inv)
-            fix = np.flatnonzero(b < 0)
-            b[fix] = (_angle_from_dot(dot2[fix], d2[fix]) * ia).astype(np.int8)
-            k = k * na + b
-            b = lut.bins(c12)
-            fix = np.flatnonzero(b < 0)
-            cf = c12[fix]
-            b[fix] = (np.arctan2(np.sqrt(np.maximum(1 - cf * cf, 0.0)), cf) * ia
-                      ).astype(np.int8)
-            k = k * na + b
-            if m.table is not None:
-                k = np.minimum(k, space)                      # space: the empty entry
-                lo = m.table[0][k].astype(np.int64)
-                cnt = m.table[1][k].astype(np.int64)
-            else:
-                lo = np.searchsorted(m.keys, k, side="left")
-                cnt = np.searchsorted(m.keys, k, side="right") - lo
-            voting = np.flatnonzero(cnt > 0)                  # only known features vote
-            pr, lo, cnt = pr[voting], lo[voting], cnt[voting]
-            tot = int(cnt.sum())
-            if tot == 0:
-                return
-            d = [x[voting] for x in d]
-            ir = pr + r0                                      # index into refs
-            ry = RY[0][ir] * d[0] + RY[1][ir] * d[1] + RY[2][ir] * d[2]
-            rz = RZ[0][ir] * d[0] + RZ[1][ir] * d[1] + RZ[2][ir] * d[2]
-            # t = -alpha_s / d_angle mod n_angle; the vote's bin is floor(a + t) mod n_angle
-            # with floor(a + t) = floor(a) + floor(t) + [frac(a) + frac(t) >= 1] < 2 n_angle
-            t = np.mod(np.arctan2(rz, ry) * ia, na)
-            ti = np.minimum(np.floor(t), na - 1)
-            tf = np.minimum(np.floor((t - ti) * _FRAC), _FRAC - 1)
-            base = (pr.astype(np.int64) * width + ti.astype(np.int64)) * _FRAC + tf.astype(np.int64)
-            starts = np.cumsum(cnt) - cnt
-            # model pair indices as int32 (half the memory traffic of the per-vote expansion)
-            midx = np.repeat((lo - starts).astype(np.int32), cnt)
-            midx += np.arange(tot, dtype=np.int32)
-            # one add and one shift per vote: the carry of the fractions lands in the bin
-            idx = m.code.take(midx)
-            idx += np.repeat(base, cnt)
-            idx >>= _SHIFT
-            acc = np.bincount(idx, minlength=(r1 - r0) * width).reshape(r1 - r0, nm, 2, na)
-            # fold the two halves into int32 (a vote count fits): argmax over int32 is several
-            # times faster than over int64, and returns the same first maximum
-            acc = np.add(acc[:, :, 0], acc[:, :, 1], out=np.empty((r1 - r0, nm, na), np.int32),
-                         casting="unsafe").reshape(r1 - r0, nm * na)
-            arg = acc.argmax(axis=1)
-            best_v[r0:r1] = acc[np.arange(r1 - r0), arg]
-            best_mr[r0:r1] = arg // na
-            best_ab[r0:r1] = arg % na
+        def chunk(r0: int) -> None:
+            vote_references(r0, min(nr, r0 + per_chunk), pos, X, P, N, RY, RZ, keys, lo, dims,
+                            float(radius), float(radius),
+                            f32(1.0 / (self.distance_step * self.diameter)),
+                            f32(1.0 / self.angle_step), na, _SHIFT, lut.table, lut.scale,
+                            lut.offset, self._key_space(), first, count, m.keys, m.code, nm,
+                            best_v, best_mr, best_ab)
 
-        # blocks are independent and numpy releases the GIL in their big array operations:
-        # with several cores they run on a thread pool (each writes only its own slice)
-        firsts = range(0, nr, per_block)
+        # the compiled loop releases the GIL: with several cores, chunks of reference points
+        # run on a thread pool (each writes only its own slice)
         cores = (os.cpu_count() or 1) if self.workers == -1 else self.workers
+        per_chunk = max(1, -(-nr // (4 * cores))) if cores > 1 else max(nr, 1)
+        firsts = range(0, nr, per_chunk)
         if min(len(firsts), cores) > 1:
             with ThreadPoolExecutor(min(len(firsts), cores)) as pool:
-                list(pool.map(block, firsts))
+                list(pool.map(chunk, firsts))
         else:
             for r0 in firsts:
-                block(r0)
+                chunk(r0)
         good = best_v > 0
         if not good.any():
             return np.zeros((0, 4, 4)), np.zeros(0)
@@ -1003,41 +928,21 @@ class PPFMatcher:
         """Greedy pose clustering (§4.5); clusters sorted by summed votes (the first ``keep``).
 
         Hypotheses in order of votes join the first cluster (in order of creation) whose first
-        pose is close. That is the same as taking heads one at a time: the first unassigned
-        hypothesis is the next head, and every unassigned hypothesis close to it joins it, so
-        the loop runs once per cluster over a boolean row, not once per pair of hypotheses.
+        pose is close (one compiled loop, :func:`agents.skills.ppf_voting.greedy_clusters`).
         Only the clusters returned get a mean pose."""
         order = np.argsort(-votes, kind="stable")
         poses, votes = poses[order], votes[order]
-        n = len(poses)
-        t = poses[:, :3, 3]
-        sq = np.einsum("ij,ij->i", t, t)
-        dt2 = sq[:, None] + sq[None, :] - 2 * (t @ t.T)
-        Rf = poses[:, :3, :3].reshape(n, 9)
-        tr = Rf @ Rf.T                                     # trace(R_a^T R_b)
-        # |dt| < c_t and angle < c_r, the latter as a bound on the trace (no arccos)
-        close = ((dt2 < (self.cluster_translation * self.diameter) ** 2)
-                 & (tr > 1 + 2 * np.cos(self.cluster_rotation)))
-        label = np.full(n, -1, dtype=np.int64)
-        heads: list[int] = []
-        free = np.ones(n, dtype=bool)
-        h = 0
-        while h < n:
-            mem = close[h] & free
-            mem[h] = True
-            label[mem] = len(heads)
-            free[mem] = False
-            heads.append(h)
-            rest = np.flatnonzero(free[h + 1:])
-            if len(rest) == 0:
-                break
-            h = h + 1 + int(rest[0])
-        sums = np.bincount(label, weights=votes, minlength=len(heads))
-        top = np.argsort(-sums, kind="stable")[: len(heads) if keep is None else keep]
+        t = np.ascontiguousarray(poses[:, :3, 3])
+        label, n_heads = greedy_clusters(
+            t, np.ascontiguousarray(poses[:, :3, :3].reshape(len(poses), 9)),
+            (self.cluster_translation * self.diameter) ** 2,
+            1 + 2 * np.cos(self.cluster_rotation))
+        sums = np.bincount(label, weights=votes, minlength=n_heads)
+        top = np.argsort(-sums, kind="stable")[: n_heads if keep is None else keep]
         # the returned clusters' vote-weighted mean poses, all at once: the mean translation,
         # and the mean rotation as the top eigenvector of sum w q q^T (Markley et al. 2007;
         # q q^T does not depend on the sign of q, so no hemisphere alignment is needed)
-        rank = np.full(len(heads), -1, dtype=np.int64)
+        rank = np.full(n_heads, -1, dtype=np.int64)
         rank[top] = np.arange(len(top))
         sel = np.flatnonzero(rank[label] >= 0)
         ri, w = rank[label[sel]], votes[sel]

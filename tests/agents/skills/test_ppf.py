@@ -119,6 +119,98 @@ def test_pose_recovered_in_a_noisy_cluttered_bin(target, seed):
     assert err < 0.1 * mesh.diameter
 
 
+def _loop_votes(m, ss, ssn):
+    """Eq. (6) by a direct loop: for each reference point, every scene point within the
+    pairing radius looks up the model pairs of its float64 feature key and votes for
+    ``(m_r, floor((alpha_m - alpha_s + pi) / d_angle) mod n_angle)``; the peak, its cell, and
+    whether any feature or vote lay within rounding of a bin edge (``clean`` if none: there
+    the float32 features and the 2^-16-bin fixed-point alpha codes cannot differ)."""
+    na, da = m.angle_bins, 2 * np.pi / m.angle_bins
+    radius = min(m.diameter, (m._m.max_dist_bin + 1) * m.distance_step * m.diameter)
+
+    def edge(x, tol):                 # near a bin edge other than 0 (no value lies below 0)
+        return abs(x - np.round(x)) < tol and x > tol
+
+    out = []
+    for r in range(0, len(ss), m.scene_ref_step):
+        acc = np.zeros((len(m._m.points), na), dtype=np.int64)
+        near = np.linalg.norm(ss - ss[r], axis=1) <= radius
+        near[r] = False
+        clean = True
+        for j in np.flatnonzero(near):
+            f = ppf_feature(ss[r], ssn[r], ss[j], ssn[j])
+            x = np.r_[f[0] / (m.distance_step * m.diameter), f[1:] / da]
+            clean &= not any(edge(v, 1e-5) for v in x)
+            q = [int(v) for v in np.floor(x)]
+            key = ((q[0] * na + q[1]) * na + q[2]) * na + q[3]
+            lo, hi = np.searchsorted(m._m.keys, [key, key + 1])
+            a_s = pair_alpha(ss[r][None], ssn[r][None], ss[j][None])[0]
+            for e in range(lo, hi):
+                v = (m._m.alpha[e] - a_s + np.pi) / da
+                clean &= abs(v - np.round(v)) >= 4e-5
+                acc[m._m.ref[e], int(np.floor(v)) % na] += 1
+        k = int(acc.argmax())
+        out.append((r, int(acc.max()), k // na, k % na, clean))
+    return out
+
+
+def test_votes_are_the_peaks_of_a_direct_loop_over_the_pairs():
+    """The compiled voting loop (keys from float32 features by table, alpha bins as
+    fixed-point codes, a grid for the pairs) gives each reference point the accumulator peak
+    of a plain float64 loop, and the pose of that peak's cell."""
+    from agents.skills.ppf import _align_to_x, _rot_x
+
+    rng = np.random.default_rng(8)
+    _, p, n = _model("lbracket", 800)
+    m = PPFMatcher(0.08, 0.05, 30, scene_ref_step=9).fit(p, n)
+    T = _pose(rng)
+    clutter = rng.uniform(-0.04, 0.04, (150, 3)) + T[:3, 3]
+    cn = rng.normal(size=(150, 3))
+    scene = np.vstack([p @ T[:3, :3].T + T[:3, 3], clutter])
+    normals = np.vstack([n @ T[:3, :3].T, cn / np.linalg.norm(cn, axis=1, keepdims=True)])
+    ss, ssn, _ = voxel_downsample(scene, m.sampling_step * m.diameter, normals=normals)
+    ssn = ssn / np.linalg.norm(ssn, axis=1, keepdims=True)
+    poses, votes = m._vote(ss, ssn)
+    loop = [x for x in _loop_votes(m, ss, ssn) if x[1] > 0]
+    assert len(loop) == len(votes) > 20
+    clean = np.array([c for *_, c in loop])
+    assert clean.sum() >= 15
+    # at a bin edge one vote may land in the neighbouring bin; elsewhere the peaks are equal
+    np.testing.assert_array_equal(votes[clean], [v for _, v, _, _, c in loop if c])
+    assert np.all(np.abs(votes - [v for _, v, _, _, _ in loop]) <= 2)
+    for P, (r, _, mr, b, c) in zip(poses, loop):
+        if not c:
+            continue
+        # the pose takes the peak's model point onto the reference point, its normal onto
+        # the reference normal, turned about it by the peak's alpha bin centre
+        np.testing.assert_allclose(P[:3, :3] @ m._m.points[mr] + P[:3, 3], ss[r], atol=1e-12)
+        Rs, Rm = _align_to_x(ssn[r][None])[0], _align_to_x(m._m.normals[mr][None])[0]
+        alpha = (b + 0.5) * 2 * np.pi / m.angle_bins - np.pi
+        np.testing.assert_allclose(Rs @ P[:3, :3] @ Rm.T, _rot_x(np.array([alpha]))[0],
+                                   atol=1e-9)
+
+
+def test_the_voting_grid_finds_every_pair_a_kd_tree_finds():
+    from scipy.spatial import cKDTree
+
+    from agents.skills.ppf_voting import cell_grid
+
+    rng = np.random.default_rng(9)
+    pts = rng.uniform(-1, 1, (400, 3)) * [1.0, 0.3, 2.0]
+    order, keys, lo, dims = cell_grid(pts, 0.25)
+    assert np.all(np.diff(keys) >= 0)
+    cell = np.floor((pts[order] - lo) / 0.25).astype(int)
+    np.testing.assert_array_equal((cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2],
+                                  keys)
+    # every pair within one edge lies in neighbouring cells (the kernel's 27-cell search)
+    pairs = cKDTree(pts).query_pairs(0.25, output_type="ndarray")
+    inv = np.argsort(order)
+    c = np.floor((pts - lo) / 0.25).astype(int)
+    assert len(pairs) > 100
+    assert np.all(np.abs(c[pairs[:, 0]] - c[pairs[:, 1]]) <= 1)
+    assert np.array_equal(np.sort(inv), np.arange(len(pts)))
+
+
 def test_threads_change_nothing():
     """KD-tree queries spread over threads (``workers``) give the same poses and scores."""
     rng = np.random.default_rng(1)
