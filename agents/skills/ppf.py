@@ -195,13 +195,17 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from agents.skills.pointcloud import voxel_downsample
-from agents.skills.ppf_voting import cell_grid, greedy_clusters, vote_references
+from agents.skills.ppf_kernels import (
+    GridIndex,
+    cell_grid,
+    greedy_clusters,
+    smooth_segments,
+    vote_references,
+)
 
 __all__ = ["PPFMatcher", "ppf_feature", "pair_alpha", "MIN_POINTS"]
 
@@ -297,116 +301,6 @@ def _rot_x(a: np.ndarray) -> np.ndarray:
     return R
 
 
-class _RayImage:
-    """A shortcut for the ray test that answers exactly as the KD-tree over the scene's
-    directions does (see :func:`_ray_classes`): the test asks whether the scene point whose
-    direction from the viewpoint lies nearest a ray (within the angular tolerance ``ang``) is
-    more than ``tol`` in front of or behind a model point, and where all scene points that
-    could be that nearest one lie on the same side, the answer does not depend on which it is.
-
-    The scene's unit directions are projected orthographically onto the plane normal to
-    their mean, into square pixels of ``ang / 3``; per pixel the image holds the smallest and
-    the largest range over its 7 x 7 neighbourhood (every direction within ``ang`` of a ray
-    projects into the neighbourhood of the ray's pixel, a projection never lengthening a
-    distance) and whether the pixel itself holds a direction (one then lies within ``ang``:
-    a pixel's diagonal is 0.47 ``ang`` in the plane, at most 0.8 ``ang`` on the sphere for
-    directions within 53 degrees of the mean). A ray whose pixel holds a direction and whose
-    range bounds decide the test costs one projection and a lookup; the others (near depth
-    edges, off the image) go to the KD-tree. :meth:`build` returns ``None`` where the
-    directions do not fit that view (some lie more than 53 degrees from their mean) or the
-    image would be too large.
-    """
-
-    def __init__(self, basis, lo, pixel, occupied, rmin, rmax) -> None:
-        self.basis, self.lo, self.pixel = basis, lo, pixel
-        self.occupied, self.rmin, self.rmax = occupied, rmin, rmax
-
-    @classmethod
-    def build(cls, u: np.ndarray, ranges: np.ndarray, ang: float,
-              max_pixels: int = 1 << 22) -> "_RayImage | None":
-        z = u.sum(axis=0)
-        nz = np.linalg.norm(z)
-        if len(u) == 0 or nz < 1e-9 or not ang > 0:
-            return None
-        z = z / nz
-        cz = float((u @ z).min())
-        if cz < 0.6:
-            return None
-        # chord distance on the sphere / distance in the image plane, at most, for directions
-        # within the scene's cone (with a margin for the rays just outside it)
-        slope = 1.05 * np.sqrt(1.0 + (1.0 - cz * cz) / (cz * cz))
-        k = 5                                   # neighbourhood half-width in pixels
-        pixel = ang / (k - 0.01)                # ang is just under k pixels
-        e = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        e1 = np.cross(z, e)
-        e1 /= np.linalg.norm(e1)
-        basis = np.stack([e1, np.cross(z, e1), z])        # rows: image x, image y, axis
-        xy = u @ basis[:2].T
-        lo = xy.min(axis=0) - (k + 1) * pixel
-        ij = np.floor((xy - lo) / pixel).astype(np.int64)
-        H, W = int(ij[:, 1].max()) + k + 2, int(ij[:, 0].max()) + k + 2
-        if H * W > max_pixels:
-            return None
-        pid = ij[:, 1] * W + ij[:, 0]
-        order = np.argsort(pid, kind="stable")
-        ps = pid[order]
-        first = np.r_[0, np.flatnonzero(ps[1:] != ps[:-1]) + 1]
-        lo_img = np.full(H * W, np.inf)
-        hi_img = np.full(H * W, -np.inf)
-        lo_img[ps[first]] = np.minimum.reduceat(ranges[order], first)
-        hi_img[ps[first]] = np.maximum.reduceat(ranges[order], first)
-        occ = np.isfinite(lo_img).reshape(H, W)
-        # a ray is surely seen (some scene direction within ang of it) when a pixel at one of
-        # these offsets from its own holds a direction: any two points of the two pixels lie
-        # under ang / slope apart in the plane
-        occupied = occ.copy()
-        for dy in range(-k, k + 1):
-            for dx in range(-k, k + 1):
-                if (dx or dy) and (abs(dx) + 1) ** 2 + (abs(dy) + 1) ** 2 < (
-                        (k - 0.01) / slope) ** 2:
-                    occupied[k + 1 + dy:H - k - 1 + dy, k + 1 + dx:W - k - 1 + dx] |= \
-                        occ[k + 1:H - k - 1, k + 1:W - k - 1]
-        rmin, rmax = lo_img.reshape(H, W), hi_img.reshape(H, W)
-        # (2 k + 1)^2 neighbourhood bounds, separably (rows, then columns); the border is
-        # k + 1 empty pixels wide, so the window never needs to leave the image for an
-        # occupied pixel
-        for axis in (0, 1):
-            n = rmin.shape[axis]
-            mn, mx = rmin.copy(), rmax.copy()
-            for d in range(1, k + 1):
-                for sl_out, sl_in in ((slice(d, n), slice(0, n - d)),
-                                      (slice(0, n - d), slice(d, n))):
-                    o = (sl_out, slice(None)) if axis == 0 else (slice(None), sl_out)
-                    i = (sl_in, slice(None)) if axis == 0 else (slice(None), sl_in)
-                    np.minimum(mn[o], rmin[i], out=mn[o])
-                    np.maximum(mx[o], rmax[i], out=mx[o])
-            rmin, rmax = mn, mx
-        return cls(basis, lo, float(pixel), occupied, rmin, rmax)
-
-    def lookup(self, v: np.ndarray, r: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For rays ``v`` (offsets from the viewpoint, lengths ``r``): whether the ray's
-        pixel holds a scene direction, and the range bounds of its neighbourhood."""
-        n = len(v)
-        ok = np.zeros(n, dtype=bool)
-        rmin = np.full(n, np.inf)
-        rmax = np.full(n, -np.inf)
-        if n == 0:
-            return ok, rmin, rmax
-        c = v @ self.basis.T
-        fr = np.flatnonzero(c[:, 2] > 0)
-        x = (c[fr, 0] / r[fr] - self.lo[0]) / self.pixel
-        y = (c[fr, 1] / r[fr] - self.lo[1]) / self.pixel
-        H, W = self.occupied.shape
-        inside = (x >= 0) & (x < W) & (y >= 0) & (y < H)
-        fr = fr[inside]
-        yi, xi = y[inside].astype(np.int64), x[inside].astype(np.int64)
-        ok[fr] = self.occupied[yi, xi]
-        rmin[fr] = self.rmin[yi, xi]
-        rmax[fr] = self.rmax[yi, xi]
-        return ok, rmin, rmax
-
-
 def _ray_classes(rays: tuple, v: np.ndarray, r: np.ndarray, tol: float, workers: int,
                  behind_too: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The ray test for model points at offsets ``v`` from the viewpoint (lengths ``r``):
@@ -414,39 +308,21 @@ def _ray_classes(rays: tuple, v: np.ndarray, r: np.ndarray, tol: float, workers:
     more than ``tol`` behind it, and more than ``tol`` in front? Two boolean arrays (False
     where no scene direction lies within the tolerance).
 
-    ``rays`` is ``(KD-tree of the scene's unit directions, their ranges, tolerance)``,
-    optionally with a :class:`_RayImage` of the same directions as a fourth entry: the rays
-    it decides skip the KD-tree, with the same answers. ``behind_too=False`` computes only
-    the second array (the first is then all False)."""
-    dir_tree, ranges, ang = rays[:3]
-    image = rays[3] if len(rays) > 3 else None
+    ``rays`` is ``(index of the scene's unit directions, their ranges, tolerance)`` (a
+    :class:`~agents.skills.ppf_kernels.GridIndex` or a ``cKDTree``: the same answers).
+    ``behind_too=False`` computes only the second array (the first is then all False)."""
+    dir_index, ranges, ang = rays[:3]
     n = len(v)
     behind = np.zeros(n, dtype=bool)
     front = np.zeros(n, dtype=bool)
     if n == 0:
         return behind, front
-    if image is not None:
-        ok, lo, hi = image.lookup(v, r)
-        rb, rf = r + tol, r - tol
-        f_yes, f_no = hi < rf, lo >= rf
-        front[:] = ok & f_yes
-        done = ok & (f_yes | f_no)
-        if behind_too:
-            b_yes, b_no = lo > rb, hi <= rb
-            behind[:] = ok & b_yes
-            done &= b_yes | b_no
-        done |= lo == np.inf            # no scene direction near the ray: neither
-        rest = np.flatnonzero(~done)
-    else:
-        rest = np.arange(n)
-    if len(rest):
-        vr, rr = v[rest], r[rest]
-        dd, di = dir_tree.query(vr / rr[:, None], distance_upper_bound=ang, workers=workers)
-        seen = np.flatnonzero(np.isfinite(dd))
-        sr = ranges[di[seen]]
-        front[rest[seen]] = sr < rr[seen] - tol
-        if behind_too:
-            behind[rest[seen]] = sr > rr[seen] + tol
+    dd, di = dir_index.query(v / r[:, None], distance_upper_bound=ang, workers=workers)
+    seen = np.flatnonzero(np.isfinite(dd))
+    sr = ranges[di[seen]]
+    front[seen] = sr < r[seen] - tol
+    if behind_too:
+        behind[seen] = sr > r[seen] + tol
     return behind, front
 
 
@@ -497,8 +373,9 @@ class _Model:
     keys: np.ndarray          # sorted packed keys of all ordered pairs
     ref: np.ndarray           # model reference index of each sorted pair
     alpha: np.ndarray         # alpha_m of each sorted pair
-    code: np.ndarray          # ``(ref * 2 n_angle + floor(a)) * _FRAC + frac(a) * _FRAC`` per
-                              # sorted pair, ``a = (alpha_m + pi) / d_angle`` (see ppf_voting)
+    vote_row: np.ndarray      # ``ref * n_angle`` per sorted pair (int32): its accumulator row
+    vote_frac: np.ndarray     # ``floor(a) * _FRAC + frac(a) * _FRAC`` per sorted pair (int32),
+                              # ``a = (alpha_m + pi) / d_angle`` (see ppf_kernels)
     table: tuple[np.ndarray, np.ndarray] | None   # dense key -> (first pair, count) lookup
     max_dist_bin: int         # largest distance bin of any model pair
     dense: np.ndarray         # denser model cloud for ICP / verification
@@ -514,11 +391,8 @@ class PPFMatcher:
 
     ``sampling_step`` and ``distance_step`` are fractions of the model diameter (bounding-box
     diagonal), as in OpenCV's ``PPF3DDetector``; ``angle_bins`` is ``n_angle`` of §4.3.
-    ``workers``: threads for the KD-tree queries and the voting blocks (-1: every core; the
-    poses do not depend on it).
-    ``ray_image``: answer the occlusion test (ICP, screening, verification) from an image of
-    the scene's ranges where it can (see ``_RayImage``; the answers, and so the poses, are
-    those of the KD-tree test, which ``False`` uses for every ray).
+    ``workers``: threads for the neighbour queries and the voting (-1: every core; the poses
+    do not depend on it).
     ``icp_tolerance``: a pose leaves the ICP once its step moves no model point by more than
     this fraction of the diameter (``|rotation| * diameter + |translation|``; per pose in a
     batch); 0 keeps only the negligible-step rule (step under 1e-7).
@@ -540,7 +414,7 @@ class PPFMatcher:
                  edge_weight: float = 3.0, segment_weight: float = 1.0,
                  probe_radius: float = 0.15, occlusion_icp: bool = True,
                  n_prescreen: int = 256, n_extra: int = 32, workers: int = -1,
-                 ray_image: bool = True, icp_tolerance: float = 1e-3,
+                 icp_tolerance: float = 1e-3,
                  icp_thin: float = 0.67, prescreen_step: int = 2) -> None:
         for name, val in (("sampling_step", sampling_step), ("distance_step", distance_step)):
             if not 0 < val < 1:
@@ -593,7 +467,6 @@ class PPFMatcher:
             raise ValueError(f"workers must be -1 (every core) or a positive integer, got "
                              f"{workers!r}")
         self.workers = int(workers)
-        self.ray_image = bool(ray_image)
         if icp_tolerance < 0:
             raise ValueError(f"icp_tolerance must be >= 0, got {icp_tolerance}")
         if not 0 <= icp_thin < 1:
@@ -685,13 +558,14 @@ class PPFMatcher:
         a = np.mod((alpha + np.pi) / self.angle_step, na)
         ai = np.minimum(np.floor(a), na - 1)
         fa = np.minimum(np.floor((a - ai) * _FRAC), _FRAC - 1)
-        code = (i * (2 * na) + ai.astype(np.int64)) * _FRAC + fa.astype(np.int64)
+        vote_row = (i * na).astype(np.int32)
+        vote_frac = (ai.astype(np.int64) * _FRAC + fa.astype(np.int64)).astype(np.int32)
         table = self._key_table(keys)
         c = pd.mean(axis=0)
         _, _, vt = np.linalg.svd(pd - c, full_matrices=False)
         dense_tree = cKDTree(pd)
         probes = (self._edge_probes(ps, ns, dense_tree), self._edge_probes(pd, nd, dense_tree))
-        self._m = _Model(ps, ns, keys, i, alpha, code, table, int(q[:, 0].max()), pd, nd, c,
+        self._m = _Model(ps, ns, keys, i, alpha, vote_row, vote_frac, table, int(q[:, 0].max()), pd, nd, c,
                          vt.T, dense_tree, probes)
         return self
 
@@ -786,18 +660,15 @@ class PPFMatcher:
         clusters = self._cluster(poses, votes, keep=max(
             1, self.n_refine, self.n_screen, self.n_prescreen if self.n_screen > 0 else 0))
         view = np.asarray(viewpoint, float)
-        tree = cKDTree(sd)
+        # the correspondence queries of ICP and verification (bounds of 0.04-0.1 diameters)
+        near = GridIndex(sd, 0.06 * self.diameter)
         vs = sd - view
         rng_s = np.linalg.norm(vs, axis=1)
         # angular tolerance of the ray test: half the sub-sampling step at the median range
         ang = 0.75 * step / float(np.median(rng_s))
         dirs = vs / rng_s[:, None]
-        rays = (cKDTree(dirs), rng_s, ang)
-        if self.ray_image:
-            image = _RayImage.build(dirs, rng_s, ang)
-            if image is not None:
-                rays = rays + (image,)
-        self._segment_cache = self._segments(sd, sdn, tree)
+        rays = (GridIndex(dirs, ang), rng_s, ang)
+        self._segment_cache = self._segments(sd, sdn)
         if len(clusters) > self.n_refine and self.n_screen > 0:
             # screening: a short ICP of each cluster pose on the voting cloud, verified on it;
             # the best-verified n_refine clusters go on (a partly visible target's cluster
@@ -806,15 +677,15 @@ class PPFMatcher:
             if len(cand) > self.n_screen:
                 # pre-screen: the clusters past the n_screen best-voted get a cheap batched
                 # score (no ICP, no edge or segment terms); the n_extra best of them join
-                q = self._quick_scores(cand[self.n_screen:], sd, sdn, tree, view, rays)
+                q = self._quick_scores(cand[self.n_screen:], sd, sdn, near, view, rays)
                 extra = self.n_screen + np.argsort(-q, kind="stable")[: self.n_extra]
                 sel = np.r_[np.arange(self.n_screen), np.sort(extra)]
                 cand = cand[sel]
                 clusters = [clusters[i] for i in sel]
             if self.screen_icp > 0:
-                cand = self._icp(cand, m.points, m.normals, sd, sdn, tree, view,
+                cand = self._icp(cand, m.points, m.normals, sd, sdn, near, view,
                                  self.screen_icp, rays, thin=self._thin(self.screen_icp))
-            sc = self._verify(cand, sd, sdn, tree, view, rays, coarse=True)
+            sc = self._verify(cand, sd, sdn, near, view, rays, coarse=True)
             keep = np.sort(np.argsort(-sc, kind="stable")[: self.n_refine])
             clusters = [clusters[i] for i in keep]
         results: list[tuple[np.ndarray, float]] = []
@@ -828,13 +699,13 @@ class PPFMatcher:
                              for V in [T] + ([T @ F for F in self._flips()]
                                              if self.check_flips else [])])
         per = len(variants) // len(heads)
-        coarse = self._icp(variants, m.points, m.normals, sd, sdn, tree, view, 5, rays,
+        coarse = self._icp(variants, m.points, m.normals, sd, sdn, near, view, 5, rays,
                            thin=self._thin(5))
-        scores = self._verify(coarse, sd, sdn, tree, view, rays)
+        scores = self._verify(coarse, sd, sdn, near, view, rays)
         best = coarse[np.arange(len(heads)) * per + scores.reshape(len(heads), per).argmax(1)]
-        fine = self._icp(best, m.dense, m.dense_normals, sd, sdn, tree, view,
+        fine = self._icp(best, m.dense, m.dense_normals, sd, sdn, near, view,
                          self.icp_iterations, rays, thin=self._thin(self.icp_iterations))
-        for R, support, (_, votes) in zip(fine, self._verify(fine, sd, sdn, tree, view, rays),
+        for R, support, (_, votes) in zip(fine, self._verify(fine, sd, sdn, near, view, rays),
                                           heads):
             support = float(support)
             # the vote factor only scales positive scores (a factor < 1 would raise a
@@ -855,13 +726,13 @@ class PPFMatcher:
         accumulator, as a ``(R, 4, 4)`` pose array and the peak's votes.
 
         The pairs, keys and votes of each reference point are one compiled loop
-        (:func:`agents.skills.ppf_voting.vote_references`), run on chunks of reference points.
+        (:func:`agents.skills.ppf_kernels.vote_references`), run on chunks of reference points.
         ``alpha = alpha_m - alpha_s`` is binned exactly as ``floor((alpha + pi) / d_angle) mod
         n_angle`` without forming ``alpha`` per vote: with ``a = (alpha_m + pi) / d_angle`` and
         ``t = -alpha_s / d_angle`` (both mod ``n_angle``), ``floor(a + t) = floor(a) + floor(t)
         + [frac(a) + frac(t) >= 1]``, which lies in ``[0, 2 n_angle)``; the model's ``floor(a)``
-        is pre-packed with its reference index (``_Model.code``) and the two halves of each
-        accumulator row are folded before its peak is taken.
+        and fraction are packed into one fixed-point code per model pair (``_Model.vote_frac``),
+        and a sum past ``n_angle`` wraps around.
         """
         m = self._m
         nm, na = len(m.points), self.angle_bins
@@ -893,7 +764,8 @@ class PPFMatcher:
                             float(radius), float(radius),
                             f32(1.0 / (self.distance_step * self.diameter)),
                             f32(1.0 / self.angle_step), na, _SHIFT, lut.table, lut.scale,
-                            lut.offset, self._key_space(), first, count, m.keys, m.code, nm,
+                            lut.offset, self._key_space(), first, count, m.keys, m.vote_row,
+                            m.vote_frac, nm,
                             best_v, best_mr, best_ab)
 
         # the compiled loop releases the GIL: with several cores, chunks of reference points
@@ -928,7 +800,7 @@ class PPFMatcher:
         """Greedy pose clustering (§4.5); clusters sorted by summed votes (the first ``keep``).
 
         Hypotheses in order of votes join the first cluster (in order of creation) whose first
-        pose is close (one compiled loop, :func:`agents.skills.ppf_voting.greedy_clusters`).
+        pose is close (one compiled loop, :func:`agents.skills.ppf_kernels.greedy_clusters`).
         Only the clusters returned get a mean pose."""
         order = np.argsort(-votes, kind="stable")
         poses, votes = poses[order], votes[order]
@@ -977,7 +849,7 @@ class PPFMatcher:
         return out
 
     def _icp(self, T: np.ndarray, model: np.ndarray, model_normals: np.ndarray,
-             sd: np.ndarray, sdn: np.ndarray, tree: cKDTree, view: np.ndarray,
+             sd: np.ndarray, sdn: np.ndarray, tree: cKDTree | GridIndex, view: np.ndarray,
              iterations: int, rays: tuple | None = None, thin: int = 0,
              tolerance: float | None = None) -> np.ndarray:
         """Trimmed point-to-plane ICP of the model points that face ``view`` onto the scene;
@@ -1077,7 +949,8 @@ class PPFMatcher:
             active[av[sel][stop]] = False
         return T[0] if single else T
 
-    def _quick_scores(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree,
+    def _quick_scores(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray,
+                      tree: cKDTree | GridIndex,
                       view: np.ndarray, rays: tuple) -> np.ndarray:
         """Cheap verification of a batch of poses ``(K, 4, 4)`` on the voting model, as one
         KD-tree query and one ray query for all of them: ``(supported - unexplained_weight *
@@ -1117,19 +990,14 @@ class PPFMatcher:
         behind[ix], front[ix] = _ray_classes(rays, v, r, tol, self.workers)
         return behind, front
 
-    def _segments(self, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree
+    def _segments(self, sd: np.ndarray, sdn: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Smooth surface segments of the scene cloud: connected components of the graph
         joining points within 1.6 sub-sampling steps whose normals agree within 20 degrees.
         Returned as ``(label per point, thinned member indices flat, their start and length
         per segment, the thinning stride per segment)``."""
-        pr = tree.query_pairs(0.8 * self.sampling_step * self.diameter, output_type="ndarray")
-        ok = (np.einsum("ij,ij->i", sdn[pr[:, 0]], sdn[pr[:, 1]])
-              > np.cos(np.deg2rad(20)))
-        pr = pr[ok]
-        g = coo_matrix((np.ones(len(pr), dtype=np.int8), (pr[:, 0], pr[:, 1])),
-                       shape=(len(sd), len(sd)))
-        _, lab = connected_components(g, directed=False)
+        lab = smooth_segments(sd, sdn, 0.8 * self.sampling_step * self.diameter,
+                              np.cos(np.deg2rad(20)))
         order = np.argsort(lab, kind="stable")
         size = np.bincount(lab)
         starts = np.r_[0, np.cumsum(size)]
@@ -1141,7 +1009,8 @@ class PPFMatcher:
         start = np.r_[0, np.cumsum(length)[:-1]].astype(np.int64)
         return lab, np.concatenate(parts), start, length, stride
 
-    def _verify(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray, tree: cKDTree,
+    def _verify(self, T: np.ndarray, sd: np.ndarray, sdn: np.ndarray,
+                tree: cKDTree | GridIndex,
                 view: np.ndarray, rays: tuple,
                 coarse: bool = False) -> float | np.ndarray:
         """Occlusion-aware score of pose ``T``, per model point (see the module docstring).

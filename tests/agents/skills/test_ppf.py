@@ -193,7 +193,7 @@ def test_votes_are_the_peaks_of_a_direct_loop_over_the_pairs():
 def test_the_voting_grid_finds_every_pair_a_kd_tree_finds():
     from scipy.spatial import cKDTree
 
-    from agents.skills.ppf_voting import cell_grid
+    from agents.skills.ppf_kernels import cell_grid
 
     rng = np.random.default_rng(9)
     pts = rng.uniform(-1, 1, (400, 3)) * [1.0, 0.3, 2.0]
@@ -247,7 +247,7 @@ def test_verification_tells_a_near_symmetric_part_from_its_180_degree_flip():
     assert matcher._verify(T, sd, sdn, tree, np.zeros(3), rays) > \
         matcher._verify(flip, sd, sdn, tree, np.zeros(3), rays)
     # a batch is scored as its poses one at a time, with the segment term on
-    matcher._segment_cache = matcher._segments(sd, sdn, tree)
+    matcher._segment_cache = matcher._segments(sd, sdn)
     nudge = T.copy()
     nudge[:3, 3] += 0.004
     batch = np.stack([T, flip, nudge, T @ matcher._flips()[1]])
@@ -431,23 +431,19 @@ def _two_layer_scene(rng):
     return np.r_[wall, plate]
 
 
-def test_ray_image_answers_the_ray_test_exactly_as_the_kd_tree():
-    """The range image decides the rays whose nearby scene ranges all lie on one side of the
-    tolerance, and sends the rest to the KD-tree: the answers over rays near, in front of,
-    behind and beside a depth edge (and off the scene) are those of the KD-tree alone."""
+def test_the_grid_answers_the_ray_test_exactly_as_the_kd_tree():
+    """Over rays near, in front of, behind and beside a depth edge (and off the scene), the
+    ray test on a grid of the scene's directions gives the KD-tree's answers."""
     from scipy.spatial import cKDTree
 
-    from agents.skills.ppf import _ray_classes, _RayImage
+    from agents.skills.ppf import _ray_classes
+    from agents.skills.ppf_kernels import GridIndex
 
     rng = np.random.default_rng(3)
     s = _two_layer_scene(rng)
     r = np.linalg.norm(s, axis=1)
     u = s / r[:, None]
     ang = 0.003
-    tree_only = (cKDTree(u), r, ang)
-    image = _RayImage.build(u, r, ang)
-    assert image is not None
-    rays = tree_only + (image,)
     d = u[rng.integers(0, len(u), 4000)] + rng.normal(0, 2 * ang, (4000, 3))
     d = np.r_[d, [[1.0, 0.0, 0.2], [0.0, 0.0, -1.0]]]          # off the scene, behind
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -455,27 +451,54 @@ def test_ray_image_answers_the_ray_test_exactly_as_the_kd_tree():
     v = d * rq[:, None]
     for tol in (0.004, 0.01, 0.03):
         for both in (True, False):
-            want = _ray_classes(tree_only, v, rq, tol, 1, behind_too=both)
-            got = _ray_classes(rays, v, rq, tol, 1, behind_too=both)
+            want = _ray_classes((cKDTree(u), r, ang), v, rq, tol, 1, behind_too=both)
+            got = _ray_classes((GridIndex(u, ang), r, ang), v, rq, tol, 2, behind_too=both)
             np.testing.assert_array_equal(got[0], want[0])
             np.testing.assert_array_equal(got[1], want[1])
             assert want[1].any() and (both is False or want[0].any())
-    # the image decides a good share of the rays by itself
-    ok, lo, hi = image.lookup(v, rq)
-    tol = 0.01
-    decided = ok & ((hi < rq - tol) | (lo >= rq - tol)) & ((lo > rq + tol) | (hi <= rq + tol))
-    assert decided.mean() > 0.3
 
 
-def test_ray_image_declines_a_scene_wider_than_one_view():
-    """Directions more than 53 degrees from their mean: no image (the KD-tree test is used)."""
-    from agents.skills.ppf import _RayImage
+def test_grid_index_finds_the_kd_tree_nearest_neighbour_within_the_bound():
+    from scipy.spatial import cKDTree
 
-    a = np.linspace(-1.2, 1.2, 200)
-    u = np.c_[np.sin(a), np.zeros_like(a), np.cos(a)]
-    assert _RayImage.build(u, np.ones(len(u)), 0.01) is None
-    assert _RayImage.build(u[np.abs(a) < 0.8], np.ones(int((np.abs(a) < 0.8).sum())),
-                           0.01) is not None
+    from agents.skills.ppf_kernels import GridIndex
+
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(0, 0.2, (5000, 3)) * [1.0, 1.0, 0.1]
+    q = np.r_[pts[rng.integers(0, 5000, 20000)] + rng.normal(0, 0.004, (20000, 3)),
+              [[5.0, 5.0, 5.0], [-1.0, 0.1, 0.0]]]              # far off the grid
+    grid = GridIndex(pts, 0.005)
+    tree = cKDTree(pts)
+    for bound in (0.001, 0.005, 0.012):       # within one cell, one cell, past two cells
+        want_d, want_i = tree.query(q, distance_upper_bound=bound)
+        got_d, got_i = grid.query(q, distance_upper_bound=bound, workers=2)
+        np.testing.assert_array_equal(got_i, want_i)
+        np.testing.assert_array_equal(got_d, want_d)
+        assert np.isinf(got_d).any() and np.isfinite(got_d).any()
+    with pytest.raises(ValueError, match="non-empty"):
+        GridIndex(np.zeros((0, 3)), 0.01)
+    with pytest.raises(ValueError, match="edge must be > 0"):
+        GridIndex(pts, 0.0)
+
+
+def test_smooth_segments_are_the_connected_components_of_the_graph():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    from agents.skills.ppf_kernels import smooth_segments
+
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(0, 0.1, (3000, 3)) * [1.0, 1.0, 0.2]
+    nrm = rng.normal([0, 0, 1], 0.3, (3000, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    pr = cKDTree(pts).query_pairs(0.004, output_type="ndarray")
+    pr = pr[np.einsum("ij,ij->i", nrm[pr[:, 0]], nrm[pr[:, 1]]) > np.cos(np.deg2rad(20))]
+    g = coo_matrix((np.ones(len(pr)), (pr[:, 0], pr[:, 1])), shape=(3000, 3000))
+    n, want = connected_components(g, directed=False)
+    got = smooth_segments(pts, nrm, 0.004, np.cos(np.deg2rad(20)))
+    assert 10 < n < 2900
+    np.testing.assert_array_equal(got, want)
 
 
 def test_angle_bins_from_the_table_are_the_arctan2_bins():
@@ -497,20 +520,6 @@ def test_angle_bins_from_the_table_are_the_arctan2_bins():
     flagged = b < 0
     assert 0 < flagged[:200_000].mean() < 0.01      # few of the spread-out ones are flagged
     np.testing.assert_array_equal(b[~flagged], want[~flagged])
-
-
-def test_ray_image_changes_nothing():
-    """The range image only short-cuts the ray test: the same poses and scores without it."""
-    rng = np.random.default_rng(1)
-    sc = synthetic_bin_scene(["lbracket", "cube", "block", "star"], rng)
-    pts, nrm = _scene_cloud(sc)
-    _, p, n = _model("lbracket")
-    with_image = PPFMatcher().fit(p, n).match(pts, nrm, top_k=3)
-    without = PPFMatcher(ray_image=False).fit(p, n).match(pts, nrm, top_k=3)
-    assert len(with_image) == len(without) > 0
-    for (A, a), (B, b) in zip(with_image, without):
-        np.testing.assert_array_equal(A, B)
-        assert a == b
 
 
 def _icp_case():

@@ -28,10 +28,14 @@ Python loop over the pairs gives the same accumulator peaks).
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 from numba import njit
 
-__all__ = ["vote_references", "cell_grid"]
+__all__ = ["vote_references", "greedy_clusters", "smooth_segments", "cell_grid", "GridIndex",
+           "parallel_chunks"]
 
 
 def cell_grid(points: np.ndarray, edge: float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -74,7 +78,7 @@ def _angle_bin(c, dot, norm2, use_norm, table, scale, offset, ia):
 @njit(nogil=True, cache=True)
 def vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, edge, radius, dd, ia, na,
                     frac_bits, lut, lut_scale, lut_offset, space, first, count, model_keys,
-                    code, nm, best_v, best_mr, best_ab):
+                    row, frac, nm, best_v, best_mr, best_ab):
     """Hypotheses of reference points ``r0 .. r1 - 1`` (eq. 6), written into ``best_v``,
     ``best_mr`` and ``best_ab`` at the same positions.
 
@@ -84,11 +88,11 @@ def vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, edge, radius, 
     ``N``: centred points and unit normals (N, 3) float32 (the features); ``RY``, ``RZ``: rows
     1 and 2 of each reference's alignment rotation (len(pos), 3) float32; ``dd``, ``ia``:
     inverse distance and angle steps (float32); ``first``, ``count``: the model's dense key
-    table (empty: binary search in ``model_keys``); ``code``: ``PPFMatcher``'s packed
-    ``(m_r, a)`` of each model pair. ``best_v`` is 0 where no pair voted."""
+    table (empty: binary search in ``model_keys``); ``row[e]``: ``m_r * n_angle`` of model
+    pair ``e``, ``frac[e]``: its ``floor(a) * 2^frac_bits`` plus the fraction of ``a`` as a
+    ``frac_bits``-bit code (int32). ``best_v`` is 0 where no pair voted."""
     one = np.int64(1) << frac_bits
-    width = 2 * na
-    acc = np.zeros(nm * width, dtype=np.int32)
+    acc = np.zeros(nm * na, dtype=np.int32)
     r2 = radius * radius
     fna = np.float32(na)
     use_table = len(first) > 0
@@ -96,7 +100,8 @@ def vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, edge, radius, 
     for q in range(r0, r1):
         r = pos[q]
         acc[:] = 0
-        voted = False
+        top = 0
+        arg = 0
         cx = np.int64(np.floor((X[r, 0] - lo[0]) / edge))
         cy = np.int64(np.floor((X[r, 1] - lo[1]) / edge))
         cz = np.int64(np.floor((X[r, 2] - lo[2]) / edge))
@@ -161,25 +166,21 @@ def vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, edge, radius, 
                     if tf > f32(one - 1):
                         tf = f32(one - 1)
                     tcode = np.int64(ti) * one + np.int64(tf)
-                    voted = True
                     for e in range(e_lo, e_hi):
-                        acc[(code[e] + tcode) >> frac_bits] += 1
-        if not voted:
-            best_v[q] = 0.0
-            continue
-        # fold the two halves of each row (bins b and b + n_angle) and take the first maximum
-        arg = 0
-        top = -1
-        for mr in range(nm):
-            o = mr * width
-            for c in range(na):
-                v = acc[o + c] + acc[o + na + c]
-                if v > top:
-                    top = v
-                    arg = mr * na + c
-        best_v[q] = top
-        best_mr[q] = arg // na
-        best_ab[q] = arg % na
+                        bn = (frac[e] + tcode) >> frac_bits
+                        if bn >= na:
+                            bn -= na
+                        cell = row[e] + bn
+                        v = acc[cell] + 1
+                        acc[cell] = v
+                        # the first maximum in row-major order (as numpy.argmax)
+                        if v > top or (v == top and cell < arg):
+                            top = v
+                            arg = cell
+        best_v[q] = max(top, 0)
+        if top > 0:
+            best_mr[q] = arg // na
+            best_ab[q] = arg % na
 
 
 @njit(nogil=True, cache=True)
@@ -213,3 +214,168 @@ def greedy_clusters(t, Rf, max_dist2, min_trace):
             label[i] = k
             k += 1
     return label, k
+
+
+@njit(nogil=True, cache=True)
+def _grid_nearest(X, start, lo, dims, edge, Q, radius, q0, q1, out_d, out_i):
+    """Nearest grid point within ``radius`` (strictly closer) of each query ``Q[q0:q1]``: its
+    distance and grid position, or ``inf`` and ``len(X)`` (as ``cKDTree.query``). ``start``:
+    the first grid position of each cell key (one more entry at the end)."""
+    n = len(X)
+    span = max(1, np.int64(np.ceil(radius / edge)))
+    r2 = radius * radius
+    for q in range(q0, q1):
+        best = np.inf
+        arg = n
+        cx = np.int64(np.floor((Q[q, 0] - lo[0]) / edge))
+        cy = np.int64(np.floor((Q[q, 1] - lo[1]) / edge))
+        cz = np.int64(np.floor((Q[q, 2] - lo[2]) / edge))
+        z0 = max(cz - span, 0)
+        z1 = min(cz + span, dims[2] - 1)
+        if z0 <= z1:
+            for ix in range(max(cx - span, 0), min(cx + span + 1, dims[0])):
+                for iy in range(max(cy - span, 0), min(cy + span + 1, dims[1])):
+                    k0 = (ix * dims[1] + iy) * dims[2]
+                    for j in range(start[k0 + z0], start[k0 + z1 + 1]):
+                        e0 = X[j, 0] - Q[q, 0]
+                        e1 = X[j, 1] - Q[q, 1]
+                        e2 = X[j, 2] - Q[q, 2]
+                        d2 = e0 * e0 + e1 * e1 + e2 * e2
+                        if d2 < best:
+                            best = d2
+                            arg = j
+        if arg < n and best < r2:
+            out_d[q] = np.sqrt(best)
+            out_i[q] = arg
+        else:
+            out_d[q] = np.inf
+            out_i[q] = n
+
+
+#: Most cells a GridIndex keeps a dense start table for (its edge grows to fit).
+_MAX_CELLS = 1 << 22
+
+
+class GridIndex:
+    """Nearest-neighbour queries within a distance bound over a fixed cloud, answered from
+    a uniform grid (:func:`cell_grid`, a dense table of each cell's first point) by a
+    compiled loop: the ``cKDTree.query(x, distance_upper_bound=r, workers=w)`` call of the
+    matcher's ICP and verification, with the same answers (the nearest point strictly within
+    ``r``, else ``inf`` and ``len(points)``), fast for the small bounds those use (a few
+    cells of ``edge`` m around each query; the edge grows where the cloud would need more
+    than ``_MAX_CELLS`` cells). Ties between equidistant points may resolve differently from
+    a KD-tree."""
+
+    def __init__(self, points: np.ndarray, edge: float) -> None:
+        pts = np.ascontiguousarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0:
+            raise ValueError(f"points must be a non-empty (N, 3) array, got {pts.shape}")
+        if not edge > 0:
+            raise ValueError(f"edge must be > 0 (m), got {edge}")
+        size = np.maximum(pts.max(axis=0) - pts.min(axis=0), 0.0)
+        while np.prod(np.floor(size / edge) + 1) > _MAX_CELLS:
+            edge *= 2
+        self.n = len(pts)
+        self.edge = float(edge)
+        self.order, keys, self.lo, self.dims = cell_grid(pts, self.edge)
+        self.start = np.searchsorted(keys, np.arange(int(np.prod(self.dims)) + 1))
+        self.sorted = np.ascontiguousarray(pts[self.order])
+
+    def query(self, x: np.ndarray, distance_upper_bound: float, workers: int = 1
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """``(distances, indices)`` of the nearest point strictly within the bound."""
+        Q = np.ascontiguousarray(x, dtype=float).reshape(-1, 3)
+        d = np.empty(len(Q))
+        i = np.empty(len(Q), dtype=np.int64)
+        r = float(distance_upper_bound)
+
+        def run(q0: int, q1: int) -> None:
+            _grid_nearest(self.sorted, self.start, self.lo, self.dims, self.edge, Q, r, q0, q1,
+                          d, i)
+
+        parallel_chunks(run, len(Q), workers, min_chunk=4096)
+        found = i < self.n
+        i[found] = self.order[i[found]]
+        return d, i
+
+
+def parallel_chunks(fn, n: int, workers: int, min_chunk: int = 1) -> None:
+    """``fn(i0, i1)`` over ``range(n)`` in contiguous chunks, on a thread pool when
+    ``workers`` (-1: every core) and ``n`` allow; ``fn`` must release the GIL to gain."""
+    cores = (os.cpu_count() or 1) if workers == -1 else max(1, workers)
+    parts = min(cores * 4, max(1, n // max(1, min_chunk))) if cores > 1 else 1
+    step = max(1, -(-n // parts))
+    starts = range(0, n, step)
+    if len(starts) > 1 and cores > 1:
+        with ThreadPoolExecutor(min(cores, len(starts))) as pool:
+            list(pool.map(lambda s: fn(s, min(n, s + step)), starts))
+    else:
+        for s in starts:
+            fn(s, min(n, s + step))
+
+
+@njit(nogil=True, cache=True)
+def _find(parent, a):
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
+@njit(nogil=True, cache=True)
+def _segment_labels(X, Nrm, start, lo, dims, edge, radius, min_cos):
+    n = len(X)
+    parent = np.arange(n)
+    r2 = radius * radius
+    for i in range(n):
+        cx = np.int64(np.floor((X[i, 0] - lo[0]) / edge))
+        cy = np.int64(np.floor((X[i, 1] - lo[1]) / edge))
+        cz = np.int64(np.floor((X[i, 2] - lo[2]) / edge))
+        z0 = max(cz - 1, 0)
+        z1 = min(cz + 1, dims[2] - 1)
+        for ix in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+            for iy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                k0 = (ix * dims[1] + iy) * dims[2]
+                for j in range(start[k0 + z0], start[k0 + z1 + 1]):
+                    if j <= i:
+                        continue
+                    e0 = X[j, 0] - X[i, 0]
+                    e1 = X[j, 1] - X[i, 1]
+                    e2 = X[j, 2] - X[i, 2]
+                    if e0 * e0 + e1 * e1 + e2 * e2 > r2:
+                        continue
+                    if Nrm[i, 0] * Nrm[j, 0] + Nrm[i, 1] * Nrm[j, 1] + Nrm[i, 2] * Nrm[j, 2] \
+                            <= min_cos:
+                        continue
+                    a = _find(parent, i)
+                    b = _find(parent, j)
+                    if a != b:
+                        if a < b:
+                            parent[b] = a
+                        else:
+                            parent[a] = b
+    return parent
+
+
+def smooth_segments(points: np.ndarray, normals: np.ndarray, radius: float,
+                    min_cos: float) -> np.ndarray:
+    """Connected components of the graph joining points (m) within ``radius`` (m) whose unit
+    normals have a dot product above ``min_cos``: one label per point, numbered in order of
+    each component's first point (as ``scipy.sparse.csgraph.connected_components``)."""
+    grid = GridIndex(points, radius)
+    X = grid.sorted
+    Nrm = np.ascontiguousarray(np.asarray(normals, float)[grid.order])
+    parent = _segment_labels(X, Nrm, grid.start, grid.lo, grid.dims, grid.edge, float(radius),
+                             float(min_cos))
+    while True:                                  # every grid point straight to its root
+        up = parent[parent]
+        if np.array_equal(up, parent):
+            break
+        parent = up
+    root = np.empty(len(X), dtype=np.int64)      # in input order, as input indices
+    root[grid.order] = grid.order[parent]
+    _, first, lab = np.unique(root, return_index=True, return_inverse=True)
+    # number the components by their first point
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    return rank[lab.reshape(-1)]
