@@ -31,7 +31,10 @@ flip counts as a miss) is below 0.1 x the object's diameter. Printed and written
 model and matching time per scene for both, and their ratios.
 
 Matching time is wall time of ``match`` (ours: voting, clustering, ICP and verification; OpenCV:
-``match`` plus its ICP), training excluded. Usage:
+``match`` plus its ICP), training excluded. Ours compiles its loops (numba) on the first match
+after an install and loads them from the cache on the first match of each process: one
+untimed match per model before the timed ones, its wall time written as ``first_match_s``.
+Usage:
 ``python benchmarks/ppf.py [--quick] [--scenes N] [--dense N] [--step S] [--reuse-opencv]``.
 ``--reuse-opencv`` runs only robosphere and carries OpenCV's figures over from the results file
 it overwrites (the scenes, models and OpenCV settings are the same, so OpenCV's poses are;
@@ -154,6 +157,11 @@ def run_ours(model_p, model_n, scenes, step):
     t0 = time.perf_counter()
     m = PPFMatcher(step, step, 30).fit(model_p, model_n)
     train = time.perf_counter() - t0
+    # the compiled kernels load (or, on a fresh install, compile) on a process's first match:
+    # timed apart as ``first_match_s`` and kept out of the per-scene times
+    t0 = time.perf_counter()
+    m.match(*scenes[0], top_k=1)
+    run_ours.first_match_s = time.perf_counter() - t0
     out = []
     cpu = []
     for pts, nrm in scenes:
@@ -168,7 +176,8 @@ def run_ours(model_p, model_n, scenes, step):
 def method_row(name: str, train: float, res: list, errs: list[float], diameter: float) -> dict:
     """One method's figures on one target's scenes: times, errors (mm), recalled (< 0.1 d)."""
     return {"train_s": train, "match_s": [t for _, t in res],
-            **({"match_cpu_s": run_ours.cpu_s} if name == "robosphere" else {}),
+            **({"match_cpu_s": run_ours.cpu_s, "first_match_s": run_ours.first_match_s}
+               if name == "robosphere" else {}),
             "error_mm": [e * 1000 if np.isfinite(e) else None for e in errs],
             "recalled": [bool(e < 0.1 * diameter) for e in errs]}
 

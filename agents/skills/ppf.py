@@ -14,25 +14,23 @@ cloud online:
    ``s_i`` within one model diameter, the model pairs with the same key vote for
    ``(m_r, alpha)`` with ``alpha = alpha_m - alpha_s``. ``alpha_x`` is the angle that rotates the
    second point of a pair about the x axis into the half-plane ``y > 0, z = 0`` once the
-   reference point is moved to the origin and its normal turned onto +x. Reference points are
-   taken in blocks: one KD-tree range query gives a block's pairs, a dense key table gives each
-   pair's model bucket, and all its votes are counted with one ``np.bincount`` over a flat
-   accumulator — no Python loop per reference point or pair (see ``_vote``). Each reference
-   point yields its accumulator peak as a pose hypothesis.
+   reference point is moved to the origin and its normal turned onto +x. Each reference point
+   is one pass of a compiled loop (``agents.skills.ppf_kernels.vote_references``: its pairs
+   from a uniform grid, each pair's model bucket from a dense key table, the votes into an
+   ``(n_model, n_angle)`` accumulator) and yields its accumulator peak as a pose hypothesis.
 4. **Pose clustering** (§4.5): hypotheses sorted by votes join the first cluster whose first
-   pose lies within ``cluster_translation * diameter`` and ``cluster_rotation`` radians (run as
-   one boolean-row pass per cluster head); a
-   cluster's pose is the vote-weighted mean (translations averaged, rotations by the
-   eigenvector quaternion mean), its score the sum of votes — the "clustered and averaged poses"
-   of the seed's Fig. 20.
+   pose lies within ``cluster_translation * diameter`` and ``cluster_rotation`` radians (one
+   compiled loop, ``ppf_kernels.greedy_clusters``); a cluster's pose is the vote-weighted mean
+   (translations averaged, rotations by the eigenvector quaternion mean), its score the sum of
+   votes — the "clustered and averaged poses" of the seed's Fig. 20.
 5. **Refinement**: point-to-plane ICP (trimmed: correspondences within a shrinking radius,
-   scipy cKDTree) against the scene. It is *occlusion-aware* (``occlusion_icp``): a model
-   point whose camera ray meets scene surface in front of it by more than the current
-   correspondence radius is hidden and gets no correspondence. Without that, the hidden
-   points of a part with others lying on it pair with the occluders' surfaces (normals
-   agree, distance within the radius) and pull the pose off: on the benchmark, an L-bracket
-   42 % visible drifted from the true pose to 0.16 diameters ADD in 20 iterations; with the
-   test it stays at 0.006.
+   the nearest scene point from ``ppf_kernels.GridIndex``) against the scene. It is
+   *occlusion-aware* (``occlusion_icp``): a model point whose camera ray meets scene surface in
+   front of it by more than the current correspondence radius is hidden and gets no
+   correspondence. Without that, the hidden points of a part with others lying on it pair with
+   the occluders' surfaces (normals agree, distance within the radius) and pull the pose off:
+   on the benchmark, an L-bracket 42 % visible drifted from the true pose to 0.16 diameters
+   ADD in 20 iterations; with the test it stays at 0.006.
 6. **Screening**: a partly visible target's cluster often ranks far down by votes (16th-56th,
    one block 40 % visible past the 64th, on the benchmark's misses), below those of larger,
    fully visible parts. The best ``n_screen`` clusters by votes, and the ``n_extra`` best
@@ -150,7 +148,8 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
   (``_AngleBins``); a cosine within 1e-5 of a bin edge is binned by ``arctan2`` as before, so
   every key is the ``arctan2`` key. The occlusion test keeps its definition (the range of the
   scene point whose direction is nearest the ray, within the angular tolerance) but is first
-  asked of a range image (``_RayImage``: per pixel of a fifth of the tolerance, the least and
+  asked of a range image (``_RayImage``, removed in the sixth pass: per pixel of a fifth of the
+  tolerance, the least and
   greatest scene range within the tolerance's window, and whether a scene direction surely
   lies within it); where those bounds decide the answer (~45 % of the rays on the benchmark)
   the KD-tree is skipped, the rest go to it. A z-buffer in its place (the least range in the
@@ -186,6 +185,28 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
   1.15 s -> 1.11 s, the thinned ICP alone 1.25 s -> 1.08 s; dense scenes unchanged
   (2.2-2.3 s CPU: their time is voting). Recall unchanged: 31/35, 27/29 at >= 25 %
   visible, dense 5/6, the same misses. See BENCHMARKS.md.
+* sixth pass (2026-12-24, 2-core AMD EPYC VM, nearly idle; poses and scores bit-identical on
+  the 35 benchmark and 6 dense scenes). Profiled per dense scene: voting ~0.85 s CPU, half of
+  it the per-vote expansion and the int64 ``bincount`` with its fold (memory traffic of
+  full-length temporaries), a tenth the range query; clustering 0.11 s (one numpy pass per
+  cluster head over ~1 300 heads). Both are now compiled loops (numba, ``ppf_kernels``): the
+  voting does per reference point exactly the float32 arithmetic of the numpy version in the
+  same order (the angle table, ``arctan2`` near an edge, the fixed-point alpha codes), its
+  pairs from a grid of cells one pairing radius wide instead of ``sparse_distance_matrix``,
+  and counts into a folded ``(n_model, n_angle)`` int32 accumulator whose first maximum it
+  tracks while voting; the clustering assigns each hypothesis to the first close head. With
+  voting cheap, the KD-tree queries were the largest part: the ICP's, pre-screen's and
+  verification's nearest-point queries within a bound, and the ray test's nearest-direction
+  query, now go to ``GridIndex`` (a uniform grid with a dense cell-start table, the nearest
+  point strictly within the bound, as ``cKDTree.query``; 1.4-3x faster per query point at
+  these bounds), which also made the range image slower than asking the grid for every ray,
+  so the image is gone; the smooth segments are a union-find over the same grid
+  (``smooth_segments``, labels as ``connected_components``). The model's edge-probe and
+  segment-extent queries stay on a KD-tree. Measured alternating with the fifth pass in one
+  process: median wall per dense scene 0.87 s -> 0.42 s, per benchmark scene 0.46 s -> 0.26
+  s; see BENCHMARKS.md. Left, per dense scene (~0.55 s CPU): voting ~0.2 s (the features and
+  ``arctan2`` of about 1.5 million pairs, 15 million votes), the ICP's numpy arithmetic and
+  verification ~0.1 s each, sub-sampling and grids ~0.04 s.
 """
 
 from __future__ import annotations
@@ -330,7 +351,7 @@ class _AngleBins:
     """``trunc(angle * ia)`` for angles in ``[0, pi]`` given by their cosine, as one table
     lookup: the cosine range ``[-1, 1]`` is cut into ``cells`` equal cells, each holding the
     bin of every angle whose cosine falls into it, or -1 when the cell lies within ``margin``
-    of a bin edge (those few pairs are binned by ``arctan2`` by the caller). The margin is far
+    of a bin edge (those few pairs are binned by ``arctan2``: ``ppf_kernels._angle_bin``). The margin is far
     above the rounding of the float32 cosines (~1e-7), so a bin from the table is the one
     ``arctan2`` gives."""
 
@@ -350,7 +371,7 @@ class _AngleBins:
         for e in edges:
             near |= (lo - margin <= e) & (e <= hi + margin)
         near |= (lo < -1 + margin) | (hi > 1 - margin)      # the ends: angle 0 and pi
-        self.table = np.where(near, -1, b).astype(np.int8)
+        self.table = np.where(near, -1, b).astype(np.int16)
 
     @classmethod
     def get(cls, na: int, ia: np.float32) -> "_AngleBins":
@@ -358,12 +379,6 @@ class _AngleBins:
         if key not in cls._cache:
             cls._cache[key] = cls(na, ia)
         return cls._cache[key]
-
-    def bins(self, c: np.ndarray) -> np.ndarray:
-        """Bins (int8) of the angles with cosines ``c`` (float32), -1 near a bin edge."""
-        j = (c * self.scale + self.offset).astype(np.int32)
-        np.clip(j, 0, len(self.table) - 1, out=j)
-        return self.table.take(j)
 
 
 @dataclass
@@ -565,8 +580,8 @@ class PPFMatcher:
         _, _, vt = np.linalg.svd(pd - c, full_matrices=False)
         dense_tree = cKDTree(pd)
         probes = (self._edge_probes(ps, ns, dense_tree), self._edge_probes(pd, nd, dense_tree))
-        self._m = _Model(ps, ns, keys, i, alpha, vote_row, vote_frac, table, int(q[:, 0].max()), pd, nd, c,
-                         vt.T, dense_tree, probes)
+        self._m = _Model(ps, ns, keys, i, alpha, vote_row, vote_frac, table,
+                         int(q[:, 0].max()), pd, nd, c, vt.T, dense_tree, probes)
         return self
 
     def _edge_probes(self, p: np.ndarray, n: np.ndarray, dense_tree: cKDTree
@@ -854,7 +869,7 @@ class PPFMatcher:
              tolerance: float | None = None) -> np.ndarray:
         """Trimmed point-to-plane ICP of the model points that face ``view`` onto the scene;
         correspondences need compatible normals (within 60 degrees). ``T`` is one pose
-        ``(4, 4)`` or a batch ``(V, 4, 4)``; a batch is refined together (one KD-tree query and
+        ``(4, 4)`` or a batch ``(V, 4, 4)``; a batch is refined together (one neighbour query and
         one batched 6x6 solve per iteration for all poses), each pose exactly as it would be
         alone: it stops moving once it has fewer than 6 correspondences or a negligible step.
 
@@ -953,7 +968,7 @@ class PPFMatcher:
                       tree: cKDTree | GridIndex,
                       view: np.ndarray, rays: tuple) -> np.ndarray:
         """Cheap verification of a batch of poses ``(K, 4, 4)`` on the voting model, as one
-        KD-tree query and one ray query for all of them: ``(supported - unexplained_weight *
+        neighbour query and one ray query for all of them: ``(supported - unexplained_weight *
         unexplained - violations) / model points`` with the terms of :meth:`_verify` and
         twice its distance tolerance (the poses are unrefined cluster means)."""
         m = self._m
@@ -1030,7 +1045,7 @@ class PPFMatcher:
         ``coarse`` scores the voting cloud instead of the dense one (the screening pass).
 
         ``T`` is one pose ``(4, 4)`` (a float is returned) or a batch ``(K, 4, 4)`` (an array):
-        a batch is scored in one KD-tree query per term, each pose exactly as alone.
+        a batch is scored in one neighbour query per term, each pose exactly as alone.
         """
         single = T.ndim == 2
         T = np.asarray(T, float).reshape(-1, 4, 4)

@@ -1,11 +1,11 @@
-"""The voting kernel of the PPF matcher (Drost et al. 2010, §4.4; seed 001 §4.4, eq. 6).
+"""Compiled loops of the PPF matcher (numba): voting, pose clustering, neighbour queries.
 
-:func:`vote_references` gives each scene reference point its hypothesis, the peak of its
-``(m_r, alpha)`` accumulator, with one compiled loop (numba) per block of reference points:
+:func:`vote_references` (Drost et al. 2010, §4.4; seed 001 §4.4, eq. 6) gives each scene
+reference point its hypothesis, the peak of its ``(m_r, alpha)`` accumulator:
 
 1. the scene points within ``radius`` of the reference point come from a uniform grid of cells
    of edge ``radius`` (the 27 cells around the reference's cell; cells sorted by a linear key,
-   each found by binary search): the pairs a KD-tree range query gives;
+   each column found by binary search): the pairs a KD-tree range query gives;
 2. each pair's feature (eq. 4) is quantised and packed into a key exactly as
    ``PPFMatcher.fit`` packs the model's: float32 arithmetic in the same order as the numpy
    version it replaced, the angle bins from their cosines by the ``_AngleBins`` table with the
@@ -13,17 +13,31 @@
 3. the model pairs of that key vote for ``(m_r, alpha_m - alpha_s)``: the vote's bin is
    ``floor(a + t) mod n_angle`` with ``a = (alpha_m + pi) / d_angle`` and
    ``t = -alpha_s / d_angle``, both held as fixed-point codes (``ppf._SHIFT`` fraction bits),
-   so a vote is one add, one shift, one compare and one increment of an ``(n_model, n_angle)``
+   so a vote is one add, one shift, one wrap and one increment of an ``(n_model, n_angle)``
    int32 accumulator that stays in the cache;
-4. the first maximum of the accumulator (row-major, as ``numpy.argmax``) is the hypothesis.
+4. the first maximum of the accumulator (row-major, as ``numpy.argmax``), tracked while
+   voting, is the hypothesis.
 
-Why compiled: the numpy version expanded every vote into full-length temporaries (index,
+:func:`greedy_clusters` is the seed's greedy pose clustering (§4.5); :class:`GridIndex`
+answers the matcher's nearest-point queries within a bound (ICP correspondences, support in
+the verification, the occlusion test's nearest direction) as ``cKDTree.query`` does;
+:func:`smooth_segments` labels the scene's smooth segments as ``connected_components`` of the
+near-and-parallel graph would.
+
+Why compiled: the numpy voting expanded every vote into full-length temporaries (index,
 gather, add, shift) and counted them with ``np.bincount`` into an int64 accumulator of twice
 the size, folded afterwards; on a dense scene (7 600 sub-sampled points, 1 500 reference
 points, 1.5 million pairs, 15.6 million votes) that was 0.85 s of CPU per scene, about half
-of it the expansion and counting, a tenth the range query. The loop does the same arithmetic
-without the temporaries; the hypotheses are those of the numpy version (``tests``: a direct
-Python loop over the pairs gives the same accumulator peaks).
+of it the expansion and counting, a tenth the range query; the compiled loop takes ~0.2 s.
+The KD-tree answered a bounded nearest-point query in ~0.6-1 us; the grid with a dense
+cell-start table in a third to two thirds of that at these bounds. The matcher's poses and
+scores are those of the numpy and KD-tree version, bit for bit, on the benchmark's 41 scenes
+(ties between equidistant points could in principle resolve differently); the tests check the
+votes against a direct Python loop over the pairs, the grid against ``cKDTree`` and the
+segments against ``connected_components``. Each kernel releases the GIL; the callers run
+chunks of work on a thread pool (:func:`parallel_chunks`). The compiled code is cached next
+to this file (numba ``cache=True``): an install compiles once (~5-8 s on the first match), a
+process loads the cache on its first match (~0.5 s).
 """
 
 from __future__ import annotations
@@ -68,11 +82,11 @@ def _angle_bin(c, dot, norm2, use_norm, table, scale, offset, ia):
         s = norm2 - dot * dot
         if s < np.float32(0.0):
             s = np.float32(0.0)
-        return np.int64(np.int8(np.arctan2(np.sqrt(s), dot) * ia))
+        return np.int64(np.arctan2(np.sqrt(s), dot) * ia)
     s = np.float32(1.0) - c * c
     if s < np.float32(0.0):
         s = np.float32(0.0)
-    return np.int64(np.int8(np.arctan2(np.sqrt(s), c) * ia))
+    return np.int64(np.arctan2(np.sqrt(s), c) * ia)
 
 
 @njit(nogil=True, cache=True)

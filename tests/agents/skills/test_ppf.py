@@ -502,24 +502,33 @@ def test_smooth_segments_are_the_connected_components_of_the_graph():
 
 
 def test_angle_bins_from_the_table_are_the_arctan2_bins():
-    """Cosines spread over [-1, 1] and piled up next to every bin edge: the table's bins,
-    with the flagged ones recomputed by arctan2 as the voting does, equal arctan2's."""
-    from agents.skills.ppf import _AngleBins
+    """Cosines spread over [-1, 1] and piled up next to every bin edge: the voting's angle bins
+    (the table, and arctan2 where the table flags a cell near an edge) equal arctan2's, also
+    with more than 255 angle bins (bins past an int8)."""
+    for na in (30, 300):
+        _check_angle_bins(na)
 
-    na = 30
+
+def _check_angle_bins(na):
+    from agents.skills.ppf import _AngleBins
+    from agents.skills.ppf_kernels import _angle_bin
+
     ia = np.float32(na / (2 * np.pi))
     rng = np.random.default_rng(0)
     edges = np.cos(np.arange(0, na // 2 + 1) / float(ia))
-    c = np.r_[rng.uniform(-1, 1, 200_000),
+    c = np.r_[rng.uniform(-1, 1, 50_000),
               (edges[:, None] + rng.normal(0, 1e-5, (len(edges), 2000))).ravel(),
               [-1.0, 1.0, 0.0]]
     c = np.clip(c, -1, 1).astype(np.float32)
-    want = (np.arctan2(np.sqrt(np.maximum(1 - c * c, 0.0)), c) * ia).astype(np.int8)
+    want = (np.arctan2(np.sqrt(np.maximum(1 - c * c, 0.0)), c) * ia).astype(np.int64)
     lut = _AngleBins.get(na, ia)
-    b = lut.bins(c)
-    flagged = b < 0
-    assert 0 < flagged[:200_000].mean() < 0.01      # few of the spread-out ones are flagged
-    np.testing.assert_array_equal(b[~flagged], want[~flagged])
+    flagged = lut.table[np.clip((c * lut.scale + lut.offset).astype(np.int32), 0,
+                                len(lut.table) - 1)] < 0
+    assert 0 < flagged[:50_000].mean() < 0.01 * na / 30   # few spread-out ones are flagged
+    assert flagged[50_000:].mean() > 0.5            # most of those piled at an edge are
+    one = np.float32(1.0)
+    got = [_angle_bin(x, x, one, False, lut.table, lut.scale, lut.offset, ia) for x in c]
+    np.testing.assert_array_equal(got, want)
 
 
 def _icp_case():
