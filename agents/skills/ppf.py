@@ -211,8 +211,6 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -224,6 +222,7 @@ from agents.skills.ppf_kernels import (
     GridIndex,
     cell_grid,
     greedy_clusters,
+    parallel_chunks,
     smooth_segments,
     vote_references,
 )
@@ -774,26 +773,16 @@ class PPFMatcher:
         P, N = P[order], N[order]
         pos = np.argsort(order)[refs]
 
-        def chunk(r0: int) -> None:
-            vote_references(r0, min(nr, r0 + per_chunk), pos, X, P, N, RY, RZ, keys, lo, dims,
-                            float(radius), float(radius),
-                            f32(1.0 / (self.distance_step * self.diameter)),
+        def chunk(r0: int, r1: int) -> None:
+            vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, float(radius),
+                            float(radius), f32(1.0 / (self.distance_step * self.diameter)),
                             f32(1.0 / self.angle_step), na, _SHIFT, lut.table, lut.scale,
                             lut.offset, self._key_space(), first, count, m.keys, m.vote_row,
-                            m.vote_frac, nm,
-                            best_v, best_mr, best_ab)
+                            m.vote_frac, nm, best_v, best_mr, best_ab)
 
         # the compiled loop releases the GIL: with several cores, chunks of reference points
         # run on a thread pool (each writes only its own slice)
-        cores = (os.cpu_count() or 1) if self.workers == -1 else self.workers
-        per_chunk = max(1, -(-nr // (4 * cores))) if cores > 1 else max(nr, 1)
-        firsts = range(0, nr, per_chunk)
-        if min(len(firsts), cores) > 1:
-            with ThreadPoolExecutor(min(len(firsts), cores)) as pool:
-                list(pool.map(chunk, firsts))
-        else:
-            for r0 in firsts:
-                chunk(r0)
+        parallel_chunks(chunk, nr, self.workers)
         good = best_v > 0
         if not good.any():
             return np.zeros((0, 4, 4)), np.zeros(0)

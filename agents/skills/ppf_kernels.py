@@ -241,9 +241,16 @@ def _grid_nearest(X, start, lo, dims, edge, Q, radius, q0, q1, out_d, out_i):
     for q in range(q0, q1):
         best = np.inf
         arg = n
-        cx = np.int64(np.floor((Q[q, 0] - lo[0]) / edge))
-        cy = np.int64(np.floor((Q[q, 1] - lo[1]) / edge))
-        cz = np.int64(np.floor((Q[q, 2] - lo[2]) / edge))
+        fx = np.floor((Q[q, 0] - lo[0]) / edge)
+        fy = np.floor((Q[q, 1] - lo[1]) / edge)
+        fz = np.floor((Q[q, 2] - lo[2]) / edge)
+        # far off the grid (or not finite: every comparison is False): no neighbour
+        if not (-span - 1 <= fx <= dims[0] + span and -span - 1 <= fy <= dims[1] + span
+                and -span - 1 <= fz <= dims[2] + span):
+            out_d[q] = np.inf
+            out_i[q] = n
+            continue
+        cx, cy, cz = np.int64(fx), np.int64(fy), np.int64(fz)
         z0 = max(cz - span, 0)
         z1 = min(cz + span, dims[2] - 1)
         if z0 <= z1:
@@ -284,6 +291,8 @@ class GridIndex:
         pts = np.ascontiguousarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0:
             raise ValueError(f"points must be a non-empty (N, 3) array, got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("points must be finite (a grid cannot hold NaN or infinity)")
         if not edge > 0:
             raise ValueError(f"edge must be > 0 (m), got {edge}")
         size = np.maximum(pts.max(axis=0) - pts.min(axis=0), 0.0)

@@ -466,7 +466,7 @@ def test_grid_index_finds_the_kd_tree_nearest_neighbour_within_the_bound():
     rng = np.random.default_rng(4)
     pts = rng.uniform(0, 0.2, (5000, 3)) * [1.0, 1.0, 0.1]
     q = np.r_[pts[rng.integers(0, 5000, 20000)] + rng.normal(0, 0.004, (20000, 3)),
-              [[5.0, 5.0, 5.0], [-1.0, 0.1, 0.0]]]              # far off the grid
+              [[5.0, 5.0, 5.0], [-1.0, 0.1, 0.0], [1e300, 0.0, 0.0]]]   # far off the grid
     grid = GridIndex(pts, 0.005)
     tree = cKDTree(pts)
     for bound in (0.001, 0.005, 0.012):       # within one cell, one cell, past two cells
@@ -475,8 +475,13 @@ def test_grid_index_finds_the_kd_tree_nearest_neighbour_within_the_bound():
         np.testing.assert_array_equal(got_i, want_i)
         np.testing.assert_array_equal(got_d, want_d)
         assert np.isinf(got_d).any() and np.isfinite(got_d).any()
+    # a query that is not finite has no neighbour
+    d, i = grid.query(np.array([[np.nan, 0.1, 0.0], [0.1, np.inf, 0.0]]), 0.01)
+    assert np.all(np.isinf(d)) and np.all(i == len(pts))
     with pytest.raises(ValueError, match="non-empty"):
         GridIndex(np.zeros((0, 3)), 0.01)
+    with pytest.raises(ValueError, match="finite"):
+        GridIndex(np.array([[0.0, 0.0, np.nan]]), 0.01)
     with pytest.raises(ValueError, match="edge must be > 0"):
         GridIndex(pts, 0.0)
 
