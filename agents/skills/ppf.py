@@ -149,9 +149,8 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
   every key is the ``arctan2`` key. The occlusion test keeps its definition (the range of the
   scene point whose direction is nearest the ray, within the angular tolerance) but is first
   asked of a range image (``_RayImage``, removed in the sixth pass: per pixel of a fifth of the
-  tolerance, the least and
-  greatest scene range within the tolerance's window, and whether a scene direction surely
-  lies within it); where those bounds decide the answer (~45 % of the rays on the benchmark)
+  tolerance, the least and greatest scene range within the tolerance's window, and whether a
+  scene direction surely lies within it); where those bounds decide the answer (~45 % of the rays on the benchmark)
   the KD-tree is skipped, the rest go to it. A z-buffer in its place (the least range in the
   ray's pixel) was tried first: it excuses points behind noisy depth (the scene's surfaces
   spread over several voxels along the ray, up to ~10 mm), lost 2 of 29 benchmark targets with
