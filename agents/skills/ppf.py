@@ -150,10 +150,10 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
   scene point whose direction is nearest the ray, within the angular tolerance) but is first
   asked of a range image (``_RayImage``, removed in the sixth pass: per pixel of a fifth of the
   tolerance, the least and greatest scene range within the tolerance's window, and whether a
-  scene direction surely lies within it); where those bounds decide the answer (~45 % of the rays on the benchmark)
-  the KD-tree is skipped, the rest go to it. A z-buffer in its place (the least range in the
-  ray's pixel) was tried first: it excuses points behind noisy depth (the scene's surfaces
-  spread over several voxels along the ray, up to ~10 mm), lost 2 of 29 benchmark targets with
+  scene direction surely lies within it); where those bounds decide the answer (~45 % of the
+  rays on the benchmark) the KD-tree is skipped, the rest go to it. A z-buffer in its place
+  (the least range in the ray's pixel) was tried first: it excuses points behind noisy depth
+  (the scene's surfaces spread over several voxels along the ray, up to ~10 mm), lost 2 of 29 benchmark targets with
   a 3 x 3 splat and 1 target < 25 % visible without, and the pre-screen test's L-bracket 48 %
   visible at pixels of 0.6-1.2 tolerances, so it was dropped; an exact 2-D grid search for the
   nearest direction was slower than the KD-tree (1.5 us per ray). The voting accumulator is
@@ -219,7 +219,6 @@ from scipy.spatial.transform import Rotation
 from agents.skills.pointcloud import voxel_downsample
 from agents.skills.ppf_kernels import (
     GridIndex,
-    cell_grid,
     greedy_clusters,
     parallel_chunks,
     smooth_segments,
@@ -349,9 +348,9 @@ class _AngleBins:
     """``trunc(angle * ia)`` for angles in ``[0, pi]`` given by their cosine, as one table
     lookup: the cosine range ``[-1, 1]`` is cut into ``cells`` equal cells, each holding the
     bin of every angle whose cosine falls into it, or -1 when the cell lies within ``margin``
-    of a bin edge (those few pairs are binned by ``arctan2``: ``ppf_kernels._angle_bin``). The margin is far
-    above the rounding of the float32 cosines (~1e-7), so a bin from the table is the one
-    ``arctan2`` gives."""
+    of a bin edge (those few pairs are binned by ``arctan2``: ``ppf_kernels._angle_bin``). The
+    margin is far above the rounding of the float32 cosines (~1e-7), so a bin from the table
+    is the one ``arctan2`` gives."""
 
     _cache: dict = {}
 
@@ -765,16 +764,16 @@ class PPFMatcher:
         RY = np.ascontiguousarray(Rs_ref[:, 1], dtype=f32)
         RZ = np.ascontiguousarray(Rs_ref[:, 2], dtype=f32)
         lut = _AngleBins.get(na, f32(1.0 / self.angle_step))
-        order, keys, lo, dims = cell_grid(ss, radius)
+        grid = GridIndex(ss, radius)
         first, count = m.table if m.table is not None else (np.zeros(0, np.int32),) * 2
         # the scene in grid order, and each reference point's place in it
-        X = np.ascontiguousarray(ss[order], dtype=float)
-        P, N = P[order], N[order]
-        pos = np.argsort(order)[refs]
+        P, N = P[grid.order], N[grid.order]
+        pos = np.argsort(grid.order)[refs]
 
         def chunk(r0: int, r1: int) -> None:
-            vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, float(radius),
-                            float(radius), f32(1.0 / (self.distance_step * self.diameter)),
+            vote_references(r0, r1, pos, grid.sorted, P, N, RY, RZ, grid.start, grid.lo,
+                            grid.dims, grid.edge, float(radius),
+                            f32(1.0 / (self.distance_step * self.diameter)),
                             f32(1.0 / self.angle_step), na, _SHIFT, lut.table, lut.scale,
                             lut.offset, self._key_space(), first, count, m.keys, m.vote_row,
                             m.vote_frac, nm, best_v, best_mr, best_ab)

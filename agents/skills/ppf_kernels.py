@@ -3,9 +3,8 @@
 :func:`vote_references` (Drost et al. 2010, §4.4; seed 001 §4.4, eq. 6) gives each scene
 reference point its hypothesis, the peak of its ``(m_r, alpha)`` accumulator:
 
-1. the scene points within ``radius`` of the reference point come from a uniform grid of cells
-   of edge ``radius`` (the 27 cells around the reference's cell; cells sorted by a linear key,
-   each column found by binary search): the pairs a KD-tree range query gives;
+1. the scene points within ``radius`` of the reference point come from the 27 cells around
+   its cell in a :class:`GridIndex` of edge ``radius``: the pairs a KD-tree range query gives;
 2. each pair's feature (eq. 4) is quantised and packed into a key exactly as
    ``PPFMatcher.fit`` packs the model's: float32 arithmetic in the same order as the numpy
    version it replaced, the angle bins from their cosines by the ``_AngleBins`` table with the
@@ -90,14 +89,15 @@ def _angle_bin(c, dot, norm2, use_norm, table, scale, offset, ia):
 
 
 @njit(nogil=True, cache=True)
-def vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, edge, radius, dd, ia, na,
+def vote_references(r0, r1, pos, X, P, N, RY, RZ, start, lo, dims, edge, radius, dd, ia, na,
                     frac_bits, lut, lut_scale, lut_offset, space, first, count, model_keys,
                     row, frac, nm, best_v, best_mr, best_ab):
     """Hypotheses of reference points ``r0 .. r1 - 1`` (eq. 6), written into ``best_v``,
     ``best_mr`` and ``best_ab`` at the same positions.
 
-    The scene arrays are in :func:`cell_grid` order (``keys``: each point's sorted cell key;
-    ``lo``, ``dims``, ``edge``: the grid), and ``pos[q]`` is reference ``q``'s position in it.
+    The scene arrays are in the order of a :class:`GridIndex` of edge >= ``radius`` (``start``,
+    ``lo``, ``dims``, ``edge``: its cell-start table and grid), and ``pos[q]`` is reference
+    ``q``'s position in it.
     ``X``: points (N, 3) float64 (the range test ``|d| <= radius``, as a KD-tree's); ``P``,
     ``N``: centred points and unit normals (N, 3) float32 (the features); ``RY``, ``RZ``: rows
     1 and 2 of each reference's alignment rotation (len(pos), 3) float32; ``dd``, ``ia``:
@@ -123,13 +123,12 @@ def vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, edge, radius, 
         p0, p1, p2 = P[r, 0], P[r, 1], P[r, 2]
         m0, m1, m2 = N[r, 0], N[r, 1], N[r, 2]
         y0, y1, y2 = RY[q, 0], RY[q, 1], RY[q, 2]
-        z0, z1, z2 = RZ[q, 0], RZ[q, 1], RZ[q, 2]
+        w0, w1, w2 = RZ[q, 0], RZ[q, 1], RZ[q, 2]
         for ix in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for iy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
                 k0 = (ix * dims[1] + iy) * dims[2]
-                a = np.searchsorted(keys, k0 + max(cz - 1, 0))
-                b = np.searchsorted(keys, k0 + min(cz + 1, dims[2] - 1) + 1)
-                for j in range(a, b):
+                z0, z1 = max(cz - 1, 0), min(cz + 1, dims[2] - 1)
+                for j in range(start[k0 + z0], start[k0 + z1 + 1]):
                     e0 = X[j, 0] - x0
                     e1 = X[j, 1] - x1
                     e2 = X[j, 2] - x2
@@ -166,7 +165,7 @@ def vote_references(r0, r1, pos, X, P, N, RY, RZ, keys, lo, dims, edge, radius, 
                     if e_hi == e_lo:
                         continue
                     ry = y0 * d0 + y1 * d1 + y2 * d2
-                    rz = z0 * d0 + z1 * d1 + z2 * d2
+                    rz = w0 * d0 + w1 * d1 + w2 * d2
                     # t = -alpha_s / d_angle mod n_angle as a fixed-point code; numpy's float
                     # mod is fmod, then + n for a negative remainder, and |t| <= n / 2 here, so
                     # fmod(t, n) is t itself
