@@ -143,27 +143,27 @@ after sub-sampling, 1 533 reference points, 2.4 million pairs and 20 million vot
 * fourth pass (2026-12-24, 2-core AMD EPYC VM shared with other work; poses and scores
   bit-identical on the 35 benchmark and 6 dense scenes). Profiled serially: numpy's float32
   ``arctan2`` runs at ~58 ns per element on this machine (no SIMD), so the three angle bins of
-  every scene pair's key cost ~0.27 s of a dense scene's 1.0-1.3 s of voting. The bins now
-  come from the cosines (``dot / |d|``, and ``n1 . n2``) by one lookup in a 16 384-cell table
+  every scene pair's key cost ~0.27 s of a dense scene's 1.0-1.3 s of voting. The bins now come
+  from the cosines (``dot / |d|``, and ``n1 . n2``) by one lookup in a 16 384-cell table
   (``_AngleBins``); a cosine within 1e-5 of a bin edge is binned by ``arctan2`` as before, so
   every key is the ``arctan2`` key. The occlusion test keeps its definition (the range of the
   scene point whose direction is nearest the ray, within the angular tolerance) but is first
   asked of a range image (``_RayImage``, removed in the sixth pass: per pixel of a fifth of the
   tolerance, the least and greatest scene range within the tolerance's window, and whether a
   scene direction surely lies within it); where those bounds decide the answer (~45 % of the
-  rays on the benchmark) the KD-tree is skipped, the rest go to it. A z-buffer in its place
-  (the least range in the ray's pixel) was tried first: it excuses points behind noisy depth
-  (the scene's surfaces spread over several voxels along the ray, up to ~10 mm), lost 2 of 29 benchmark targets with
-  a 3 x 3 splat and 1 target < 25 % visible without, and the pre-screen test's L-bracket 48 %
-  visible at pixels of 0.6-1.2 tolerances, so it was dropped; an exact 2-D grid search for the
-  nearest direction was slower than the KD-tree (1.5 us per ray). The voting accumulator is
-  folded into int32 before its argmax (5x faster than over int64). Measured alternating with
-  the third pass in one process, two runs on the loaded machine: median CPU per benchmark
-  scene 1.00-1.10 s -> 0.93-0.99 s (6-10 %), per dense scene 2.05-2.06 s -> 1.82-1.94 s (5-12
-  %); see BENCHMARKS.md. Left as before: the ICP's and verification's correspondence queries
-  (~0.25 million KD-tree query points per benchmark scene in ICP, the 12-iteration fine ICP of
-  8 poses on the dense model the largest share), the rest of the ray tests, and the per-vote
-  work (``arctan2`` of alpha, expansion, ``bincount``).
+  rays on the benchmark) the KD-tree is skipped, the rest go to it. A z-buffer in its place (the
+  least range in the ray's pixel) was tried first: it excuses points behind noisy depth (the
+  scene's surfaces spread over several voxels along the ray, up to ~10 mm), lost 2 of 29
+  benchmark targets with a 3 x 3 splat and 1 target < 25 % visible without, and the pre-screen
+  test's L-bracket 48 % visible at pixels of 0.6-1.2 tolerances, so it was dropped; an exact 2-D
+  grid search for the nearest direction was slower than the KD-tree (1.5 us per ray). The voting
+  accumulator is folded into int32 before its argmax (5x faster than over int64). Measured
+  alternating with the third pass in one process, two runs on the loaded machine: median CPU per
+  benchmark scene 1.00-1.10 s -> 0.93-0.99 s (6-10 %), per dense scene 2.05-2.06 s -> 1.82-1.94
+  s (5-12 %); see BENCHMARKS.md. Left as before: the ICP's and verification's correspondence
+  queries (~0.25 million KD-tree query points per benchmark scene in ICP, the 12-iteration fine
+  ICP of 8 poses on the dense model the largest share), the rest of the ray tests, and the
+  per-vote work (``arctan2`` of alpha, expansion, ``bincount``).
 * fifth pass (2026-12-24, same machine beside another job; poses change, recall does not).
   Profiled serially per benchmark scene (~0.96 s CPU): ICP 0.38 s (correspondence queries
   0.15-0.17 s for ~0.2 million points, its ray tests 0.07-0.08 s, the rest arithmetic), the
