@@ -8,6 +8,8 @@ Layout (DESIGN.md)::
       metrics.jsonl    one JSON object a line, each with its ``seed``; appended and flushed
       summary.json     written atomically when the run ends
       seeds/S.json     a finished seed's figures (written atomically: the seed is done)
+      partial/S.jsonl  the records of a seed still running as a Ray task (streamed and
+                       flushed line by line; moved into metrics.jsonl when the seed ends)
       checkpoints/S/   a seed's last checkpoint (``state.json`` + ``arrays.npz``), for kinds
                        that resume
       plots/           PNG figures
@@ -15,7 +17,11 @@ Layout (DESIGN.md)::
 Resume rule: a seed with ``seeds/S.json`` is done and its records are kept as they are. An
 unfinished seed restarts from its checkpoint when it has one — its records past the
 checkpoint's record count are dropped so nothing is duplicated — and from scratch otherwise
-(all its records are dropped). A torn last line left by SIGKILL is dropped too.
+(all its records are dropped). A torn last line left by SIGKILL is dropped too. An unfinished
+seed's records are those in metrics.jsonl followed by those in its ``partial/S.jsonl`` (a
+Ray task's), so a killed Ray run resumes from its checkpoints as a local one does; a partial
+file that repeats the seed's records in metrics.jsonl (a kill in the middle of a resume)
+counts once.
 """
 
 from __future__ import annotations
@@ -192,6 +198,10 @@ class RunDir:
     def seed_result_path(self, seed: int) -> Path:
         return self.path / "seeds" / f"{seed}.json"
 
+    def partial_path(self, seed: int) -> Path:
+        """Where a seed running as a Ray task streams its records."""
+        return self.path / "partial" / f"{seed}.jsonl"
+
     def is_run(self) -> bool:
         return self.meta_path.exists() and self.config_path.exists()
 
@@ -263,26 +273,49 @@ class RunDir:
     def records(self) -> list[dict]:
         return read_jsonl(self.metrics_path)[0]
 
-    def prune_for_resume(self, keep: dict[int, int | None]) -> None:
-        """Rewrite metrics.jsonl keeping, per seed, its first ``keep[seed]`` records.
+    def seed_records(self, seed: int, records: list[dict] | None = None) -> list[dict]:
+        """An unfinished seed's records so far: its records in metrics.jsonl (``records``:
+        that file's records, already read) followed by its partial file's, torn lines
+        dropped; when one of the two starts with the other (left so by a kill while they
+        were being moved), the longer holds them all."""
+        if records is None:
+            records = self.records()
+        on_file = [r for r in records if r.get("seed") == seed]
+        p = self.partial_path(seed)
+        partial = read_jsonl(p)[0] if p.exists() else []
+        if on_file and partial[:len(on_file)] == on_file:
+            return partial                 # the partial file repeats them (a kill mid-resume)
+        if partial and on_file[:len(partial)] == partial:
+            return on_file                 # ... or they repeat it (a kill mid-merge)
+        return on_file + partial
+
+    def prune_for_resume(self, keep: dict[int, int | None],
+                         into_partial: tuple[int, ...] = ()) -> None:
+        """Keep, per seed, its first ``keep[seed]`` records (see :meth:`seed_records`).
 
         ``keep[seed] is None`` keeps every record of that seed (a finished seed); a seed
-        missing from ``keep`` loses all its records (it restarts from scratch). Torn lines are
-        dropped. The rewrite is atomic, so a kill during resume loses nothing.
+        missing from ``keep`` loses all its records (it restarts from scratch). The kept
+        records of the seeds in ``into_partial`` (about to run as Ray tasks) go to their
+        partial files, the others' to metrics.jsonl, grouped by seed in seed order; partial
+        files of other seeds are removed. Torn lines are dropped. Each file is rewritten
+        atomically, partial files first, so a kill during resume loses nothing.
         """
         records = self.records()
-        counts: dict[int, int] = {}
-        kept = []
-        for rec in records:
-            s = rec.get("seed")
-            if s not in keep:
-                continue
-            limit = keep[s]
-            n = counts.get(s, 0)
-            if limit is None or n < limit:
-                kept.append(rec)
-                counts[s] = n + 1
-        atomic_write_text(self.metrics_path, "".join(dumps(r) + "\n" for r in kept))
+        finished = [r for r in records if keep.get(r.get("seed"), 0) is None]
+        unfinished = sorted(s for s, n in keep.items() if n is not None)
+        kept = {s: self.seed_records(s, records)[:keep[s]] for s in unfinished}
+        pdir = self.path / "partial"
+        for s in into_partial:
+            pdir.mkdir(exist_ok=True)
+            atomic_write_text(self.partial_path(s),
+                              "".join(dumps(r) + "\n" for r in kept.get(s, [])))
+        atomic_write_text(self.metrics_path, "".join(
+            [dumps(r) + "\n" for r in finished]
+            + [dumps(r) + "\n" for s in unfinished if s not in into_partial for r in kept[s]]))
+        if pdir.exists():
+            for p in pdir.glob("*.jsonl"):
+                if not any(p == self.partial_path(s) for s in into_partial):
+                    p.unlink()
 
 
 @dataclass

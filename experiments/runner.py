@@ -3,10 +3,12 @@
 Seeds run one after another in this process (``backend="local"``) or as Ray tasks
 (``backend="ray"``), one task per seed, on a local Ray started with ``workers`` CPUs or on
 the cluster at ``ray_address``. Records reach ``metrics.jsonl`` in seed order on both
-backends: streamed line by line locally; with Ray, each seed's records are written when its
-task returns, in seed order, so the same config and seeds give the same file either way.
-Ray tasks write checkpoints straight into the run directory, which assumes the workers share
-its file system (true for a local Ray; mount it on a cluster).
+backends: streamed line by line locally; with Ray, each task streams its seed's records to
+``partial/S.jsonl`` and the driver moves them into metrics.jsonl when the seed's task returns,
+in seed order, so the same config and seeds give the same file either way, and a killed Ray
+run resumes from its checkpoints like a local one. Ray tasks write checkpoints and partial
+records straight into the run directory, which assumes the workers share its file system
+(true for a local Ray; mount it on a cluster).
 
 ``workers`` and ``backend`` are also handed to each seed's :class:`SeedLog`, so kinds that
 evaluate populations can scale out their evaluations (``evolution.evaluators``).
@@ -99,9 +101,9 @@ def resume(path: Path, *, backend: str | None = None, workers: int | None = None
     """Finish an interrupted, failed or killed run; returns (path, the seeds that were run).
 
     Finished seeds keep their records. Unfinished seeds continue from their checkpoint (for
-    resumable kinds), keeping the records the checkpoint covers, or restart from scratch —
-    also when metrics.jsonl lacks some of the records the checkpoint covers, as after a Ray
-    run is killed (its seeds' records are written when each seed's task returns).
+    resumable kinds), keeping the records the checkpoint covers (in metrics.jsonl, or in the
+    partial files of a killed Ray run: :meth:`RunDir.seed_records`), or restart from scratch
+    when some of those records are missing. A run may be resumed on the other backend.
     """
     rd = RunDir(Path(path))
     if not rd.is_run():
@@ -119,23 +121,21 @@ def resume(path: Path, *, backend: str | None = None, workers: int | None = None
     finished = rd.finished_seeds()
     keep: dict[int, int | None] = {s: None for s in finished}
     todo = [s for s in cfg.seeds if s not in finished]
-    on_file: dict[int, int] = {}
-    for rec in rd.records():
-        on_file[rec.get("seed")] = on_file.get(rec.get("seed"), 0) + 1
+    records = rd.records()
     for s in todo:
         if kind.resumable:
             ckpt = SeedLog(rd.path, s).checkpoint_dir
             state = ckpt / "state.json"
             if state.exists():
                 n = int(json.loads(state.read_text())["n_records"])
-                if on_file.get(s, 0) >= n:
+                if len(rd.seed_records(s, records)) >= n:
                     keep[s] = n
                 else:
-                    # The checkpoint covers records that never reached metrics.jsonl (a Ray
-                    # task's records arrive only when its seed finishes): continuing from it
-                    # would lose them, so the seed restarts from scratch.
+                    # The checkpoint covers records that were lost (a Ray run from before
+                    # partial files, or files edited by hand): continuing from it would
+                    # lose them, so the seed restarts from scratch.
                     shutil.rmtree(ckpt)
-    rd.prune_for_resume(keep)
+    rd.prune_for_resume(keep, into_partial=tuple(todo) if backend == "ray" else ())
     rd.set_status("running")
     rd.update_meta(backend=backend, workers=workers)
     _execute(rd, kind, cfg, todo, {s: n for s, n in keep.items() if n is not None and s in todo},
@@ -143,16 +143,20 @@ def resume(path: Path, *, backend: str | None = None, workers: int | None = None
     return rd.path, todo
 
 
-def _run_seed_buffered(kind_name: str, cfg_data: dict, seed: int, run_dir: str,
-                       n_kept: int, workers: int, backend: str) -> tuple[list[dict], dict]:
-    """One seed in a worker process: records are buffered and returned."""
+def _run_seed_streamed(kind_name: str, cfg_data: dict, seed: int, run_dir: str,
+                       n_kept: int, workers: int, backend: str) -> dict:
+    """One seed in a worker process: records are streamed to the seed's partial file, which
+    already holds the ``n_kept`` records its checkpoint covers; returns the figures."""
     kind = get_kind(kind_name)
     cfg = kind.schema.model_validate(cfg_data)
-    log = SeedLog(Path(run_dir), seed, sink=None, workers=workers, backend=backend,
-                  show_progress=False)
-    log.n_records = n_kept
-    figures = kind.run(cfg, seed, log)
-    return log.records, figures
+    rd = RunDir(Path(run_dir))
+    path = rd.partial_path(seed)
+    path.parent.mkdir(exist_ok=True)
+    with open(path, "a", encoding="utf-8") as sink:
+        log = SeedLog(rd.path, seed, sink=sink, workers=workers, backend=backend,
+                      show_progress=False)
+        log.n_records = n_kept
+        return kind.run(cfg, seed, log)
 
 
 def _execute(rd: RunDir, kind: Kind, cfg: ExperimentConfig, seeds: list[int],
@@ -195,7 +199,7 @@ def _execute_ray(rd: RunDir, kind: Kind, cfg: ExperimentConfig, seeds: list[int]
                  kept_counts: dict[int, int], workers: int, ray_address: str | None) -> None:
     import ray
 
-    from experiments.jsonio import dumps
+    from experiments.jsonio import dumps, read_jsonl
 
     started_here = False
     if not ray.is_initialized():
@@ -206,16 +210,19 @@ def _execute_ray(rd: RunDir, kind: Kind, cfg: ExperimentConfig, seeds: list[int]
                      configure_logging=False)
         started_here = True
     try:
-        task = ray.remote(_run_seed_buffered)
+        task = ray.remote(_run_seed_streamed)
         cfg_data = cfg.model_dump(mode="json")
         refs = {s: task.remote(kind.name, cfg_data, s, str(rd.path), kept_counts.get(s, 0),
                                workers, "ray") for s in seeds}
         with open(rd.metrics_path, "a", encoding="utf-8") as sink:
             for s in seeds:  # seed order, whatever order the tasks finish in
-                records, figures = ray.get(refs[s])
+                figures = ray.get(refs[s])
+                records = read_jsonl(rd.partial_path(s))[0]
                 sink.write("".join(dumps(r) + "\n" for r in records))
                 sink.flush()
+                os.fsync(sink.fileno())
                 rd.write_seed_result(s, figures)
+                rd.partial_path(s).unlink()
     finally:
         if started_here:
             ray.shutdown()

@@ -2,8 +2,9 @@
 
 One test, kept cheap (two seeds of the test-only random walk, about 20 s of which most is
 Ray starting twice): the driver and the local Ray it started are killed with SIGKILL once
-seed 0 is finished and seed 1 has a checkpoint, so seed 1's records exist only inside the
-dead Ray task when ``robosphere resume`` runs.
+seed 0 is finished and seed 1 has a checkpoint, so seed 1's records exist only in the partial
+file its dead Ray task streamed them to when ``robosphere resume`` runs; the resumed seed
+continues from its checkpoint, keeping the records written before the kill.
 """
 
 import json
@@ -59,16 +60,24 @@ def test_a_killed_ray_run_resumes_to_the_same_records(cli, tmp_path):
                 (dirs[0] / "checkpoints" / "1" / "state.json").exists()
         _wait(mid_way, 120, "seed 0 to finish and seed 1 to checkpoint")
     finally:
+        t_kill = time.time()
         os.killpg(proc.pid, signal.SIGKILL)  # the driver and the Ray processes it started
         proc.communicate(timeout=30)
     (run,) = run_dirs(tmp_path / "o")
     _wait_until_unchanged(run / "checkpoints" / "1" / "state.json", 1.0, 60)
     assert json.loads((run / "meta.json").read_text())["status"] == "running"
-    assert {r["seed"] for r in read_records(run)} == {0}  # seed 1's records died with Ray
+    assert {r["seed"] for r in read_records(run)} == {0}  # seed 1's are still partial
+    partial = [json.loads(x) for x in (run / "partial" / "1.jsonl").read_text().splitlines()
+               if x.strip().endswith("}")]
+    assert partial and {r["seed"] for r in partial} == {1}
 
     res = cli("resume", str(run), timeout=180)
     assert res.returncode == 0, res.stderr
     assert json.loads((run / "meta.json").read_text())["status"] == "done"
+    assert not list((run / "partial").glob("*.jsonl"))
+    before = [r for r in read_records(run) if r["seed"] == 1 and r["wall_t"] < t_kill]
+    assert before, "seed 1 restarted from scratch instead of from its checkpoint"
+    assert [r["step"] for r in before] == list(range(1, len(before) + 1))
 
     ref = cli("run", "test_walk", *[s.replace("0.1", "0") for s in sets], "--out", "ref")
     assert ref.returncode == 0, ref.stderr
