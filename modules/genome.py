@@ -305,26 +305,42 @@ def _walk(root: Node) -> Iterator[tuple[str, Node, str | None, str | None, int]]
                 stack.append((f"{path}/{f}", node.children[f], path, f, depth + 1))
 
 
+#: cells and frames of body skeletons seen before (see :func:`layout`)
+_SKELETONS: dict[tuple, list[tuple[tuple[int, int, int], np.ndarray]]] = {}
+_SKELETON_CACHE_SIZE = 4096
+
+
 def layout(genome: Genome | Node) -> list[Placed]:
     """Place every node on the lattice (rest pose): depth-first, faces in FACES order.
 
     The head sits in cell (0, 0, 0) with the identity frame; a child on face ``f`` of a node
     with frame ``R`` in cell ``c`` sits in cell ``c + R @ dir(f)`` with frame
     ``R @ face_rotation(f, rotation)``. Does not check constraints (see :func:`validate`).
+    Cells and frames depend only on the skeleton (paths and quarter turns), so they are
+    computed once per skeleton and shared: the frames are read-only arrays.
     """
     root = genome.root if isinstance(genome, Genome) else genome
-    out: list[Placed] = []
-    frames: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for path, node, parent, face, depth in _walk(root):
-        if parent is None:
-            cell, rot = np.zeros(3, dtype=int), np.eye(3, dtype=int)
-        else:
-            pc, pr = frames[parent]
-            cell = pc + pr @ np.asarray(FACE_DIRS[face], dtype=int)
-            rot = pr @ face_rotation(face, int(node.rotation) % 4)
-        frames[path] = (cell, rot)
-        out.append(Placed(path, node, parent, face, depth, tuple(int(v) for v in cell), rot))
-    return out
+    walk = list(_walk(root))
+    key = tuple((path, int(node.rotation) % 4) for path, node, _, _, _ in walk)
+    placed = _SKELETONS.get(key)
+    if placed is None:
+        placed = []
+        frames: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for path, node, parent, face, depth in walk:
+            if parent is None:
+                cell, rot = np.zeros(3, dtype=int), np.eye(3, dtype=int)
+            else:
+                pc, pr = frames[parent]
+                cell = pc + pr @ np.asarray(FACE_DIRS[face], dtype=int)
+                rot = pr @ face_rotation(face, int(node.rotation) % 4)
+            rot.flags.writeable = False
+            frames[path] = (cell, rot)
+            placed.append((tuple(int(v) for v in cell), rot))
+        if len(_SKELETONS) >= _SKELETON_CACHE_SIZE:
+            _SKELETONS.clear()
+        _SKELETONS[key] = placed
+    return [Placed(path, node, parent, face, depth, cell, rot)
+            for (path, node, parent, face, depth), (cell, rot) in zip(walk, placed)]
 
 
 def validate(genome: Genome) -> Genome:
