@@ -80,6 +80,17 @@ class Individual:
     window: Window = field(default_factory=Window)
     expected_up: list | None = None  # expected head up vector in free space
     learnt_windows: int = 0          # healthy free windows in the expectation
+    _counted: tuple = field(default=(None, 0), repr=False, compare=False)
+
+    @property
+    def num_modules(self) -> int:
+        """Modules of the body as it is now (counted once per body: bodies are replaced,
+        never changed in place)."""
+        body, n = self._counted
+        if body is not self.body:
+            n = self.body.num_modules
+            self._counted = (self.body, n)
+        return n
 
     @property
     def speed(self) -> float:

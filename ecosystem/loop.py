@@ -345,7 +345,8 @@ class Ecosystem:
                         targets[row, :k] = np.asarray(a, dtype=float)[:k]
             drive(robots, targets, self._q, self._pad)
             self.world.step(s.substeps)
-            pos, _ = head_poses(robots)
+            pos, rot = head_poses(robots)
+            self._poses = (pos, rot)         # the fault detector's senses reuse them
             q, qd, tau = read_joints(robots, self.brains.d)
             self._q = q
             mask = self._pad.mask
@@ -357,7 +358,7 @@ class Ecosystem:
             ndof = np.maximum(mask.sum(axis=1), 1)
             track = (np.abs(tgt - q) * mask).sum(axis=1) / ndof
             power = (np.abs(tau * qd) * mask).sum(axis=1)
-            nmod = np.array([i.body.num_modules for i in self.living], dtype=float)
+            nmod = np.array([i.num_modules for i in self.living], dtype=float)
             cost = (s.energy.living_cost * nmod + s.energy.actuation_cost * power) * self.dt
             energy = np.array([i.energy for i in self.living]) - cost
             room = np.maximum(s.energy.maximum - energy, 0.0)
@@ -398,7 +399,7 @@ class Ecosystem:
         changed = False
         draws = self.rng.random(len(self.living))
         robots = [i.robot for i in self.living]
-        blocked, up = senses(robots, self.world.client, fs.clearance)
+        blocked, up = senses(robots, self.world.client, fs.clearance, self._poses)
         ndof = self._pad.mask.sum(axis=1)
         for row, ind in enumerate(list(self.living)):
             if (ind.fault is None and t >= ind.calibrate_at and fs.rate > 0
@@ -638,7 +639,7 @@ class Ecosystem:
 
     # -- figures ----------------------------------------------------------------------------
     def world_modules(self) -> int:
-        return sum(i.body.num_modules for i in self.living)
+        return sum(i.num_modules for i in self.living)
 
     def conservation_error(self) -> dict[str, int]:
         """By type, bank + living - provision (zeros when modules are conserved)."""

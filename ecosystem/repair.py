@@ -115,13 +115,15 @@ def detach(body: Genome, path: str) -> tuple[Genome, str]:
     return out, p.node.type
 
 
-def senses(robots: list, client: int, clearance: float) -> tuple[np.ndarray, np.ndarray]:
+def senses(robots: list, client: int, clearance: float,
+           poses: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """What the detector senses of ``robots`` this tick: whether each is obstructed (it
     touches something sideways, :func:`touching`, or sees something within ``clearance`` m,
-    :func:`obstacle_ahead`) ``(N,)``, and its head's up vector ``(N, 3)`` (its inclinometer)."""
+    :func:`obstacle_ahead`) ``(N,)``, and its head's up vector ``(N, 3)`` (its inclinometer).
+    ``poses``: the heads' :func:`modules.phenotype.head_poses` now, when already read."""
     if not robots:
         return np.zeros(0, dtype=bool), np.zeros((0, 3))
-    pos, rot = head_poses(robots)
+    pos, rot = poses if poses is not None else head_poses(robots)
     blocked = (touching([r.body for r in robots], client)
                | obstacle_ahead(robots, client, clearance, (pos, rot)))
     return blocked, rot[:, :, 2].copy()
