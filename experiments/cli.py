@@ -1,8 +1,8 @@
 """The ``robosphere`` command line.
 
 ``robosphere run [CONFIG] [--set KEY=VALUE]... [--seeds N | --seed S] [--out DIR]
-[--backend local|ray] [--workers N] [--ray-address ADDR]``, ``robosphere resume RUN_DIR``,
-``robosphere plot RUN_DIR... [--out DIR]``, ``robosphere show RUN_DIR``, ``robosphere list``.
+[--backend local|ray] [--workers N] [--ray-address ADDR]``, ``robosphere resume RUN_DIR
+[--backend local|ray] [--workers N] [--ray-address ADDR]``, ``robosphere plot RUN_DIR... [--out DIR]``, ``robosphere show RUN_DIR``, ``robosphere list``.
 
 Bad input exits with status 2 and one message on stderr, no traceback; Ctrl-C (or SIGTERM)
 marks the run ``interrupted`` and exits with 130. :func:`main` installs its own SIGINT and
@@ -59,6 +59,11 @@ def _build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("resume", help="continue an interrupted run",
                        description="Finish a run that was interrupted, killed or failed.")
     s.add_argument("run_dir", type=Path)
+    s.add_argument("--backend", default=None, help="local or ray (default: the run's own)")
+    s.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="CPUs for Ray / population evaluation (default: the run's own)")
+    s.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="connect to an existing Ray cluster instead of starting one")
 
     pl = sub.add_parser("plot", help="write the default figures of runs as PNG",
                         description="Plot one run, or overlay several runs of the same kind.")
@@ -140,7 +145,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
     if rd.is_run() and rd.meta().get("status") == "done":
         print(f"{rd.path}: nothing to resume (status done)")
     else:
-        path, todo = runner.resume(args.run_dir)
+        path, todo = runner.resume(args.run_dir, backend=args.backend, workers=args.workers,
+                                   ray_address=args.ray_address)
         print(f"resumed seeds {todo}" if todo else f"{path}: summary and plots completed")
     _print_summary_line(rd.path)
     return 0

@@ -115,8 +115,8 @@ def resume(path: Path, *, backend: str | None = None, workers: int | None = None
     if meta.get("status") == "running" and _pid_alive(meta.get("pid")):
         raise ConfigError(f"{path} is still running (pid {meta['pid']}); stop it first")
     kind, cfg = load_run_config(rd)
-    backend = backend or meta.get("backend", "local")
-    workers = workers or int(meta.get("workers", 1))
+    backend = backend if backend is not None else meta.get("backend", "local")
+    workers = workers if workers is not None else int(meta.get("workers", 1))
     _check_backend(backend, workers)
     finished = rd.finished_seeds()
     keep: dict[int, int | None] = {s: None for s in finished}

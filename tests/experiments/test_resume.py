@@ -76,6 +76,20 @@ def test_kill_and_resume_restarts_only_unfinished_seeds(cli, tmp_path):
     assert strip_wall(after) == _reference(cli, tmp_path, *fast)
 
 
+def test_resume_with_a_bad_backend_is_bad_input_and_changes_nothing(cli, tmp_path):
+    sets = ["--set", "steps=30", "--set", "sleep_s=0.05"]
+    run = _kill_mid_run(tmp_path, sets, after=5)
+    before = (run / "metrics.jsonl").read_text()
+    for bad, expect in ((["--backend", "gpu"], "--backend must be one of local, ray"),
+                        (["--workers", "0"], "--workers must be >= 1")):
+        res = cli("resume", str(run), *bad)
+        assert res.returncode == 2 and expect in res.stderr, res.stderr
+        assert (run / "metrics.jsonl").read_text() == before
+    assert cli("resume", str(run), "--backend", "local", "--workers", "1").returncode == 0
+    fast = [s.replace("0.05", "0") for s in sets]
+    assert strip_wall(read_records(run)) == _reference(cli, tmp_path, *fast)
+
+
 def test_torn_last_line_is_dropped_on_resume(cli, tmp_path):
     sets = ["--set", "steps=30", "--set", "sleep_s=0.05"]
     run = _kill_mid_run(tmp_path, sets, after=5)
