@@ -75,6 +75,17 @@ detection, measured on 2026-12-19 (seeds 0-2 each, 2-core VM):
   1.54], per-seed difference 0.06 [-0.83, 0.94]: no evidence either way at this length.
   Intake per robot is higher with selection (0.4-0.6 against 0.2-0.35 J/s), as it must be
   where the control has no death of hunger.
+  Then (2026-12-24) the world was made cheaper per simulated second, because a simulated
+  hour of it cost about 1.45 CPU s per simulated s (5 seeds x 2 arms: about 14 CPU hours).
+  Seed 0, evolution arm, 300 simulated s, school in-process, tried side by side:
+  40 heads and sources regrowing at 6 J/s (the config until then): 33-40 robots, 70
+  births; 8 sources at 5 J/s and 32 heads: 3 robots left at 300 s (the founders die of
+  age at 300 s and too few of their children fed); 32 heads and a 30 s mating cooldown:
+  3 robots left; **32 heads and sources at 10 J/s (now the config)**: 22-31 robots, 50
+  births, 341 CPU s (1.14 CPU s per simulated s, the founders' school included), and 30
+  founders (``--set initial_population=30``) still fit the bank; the same with 10 solver
+  iterations instead of 20 took 319 CPU s (7 % less), not enough to give up the physics
+  the gaits were checked under.
 """
 
 from experiments.kinds.ecosystem.plots import plot
