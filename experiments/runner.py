@@ -210,7 +210,9 @@ def _execute_ray(rd: RunDir, kind: Kind, cfg: ExperimentConfig, seeds: list[int]
                      configure_logging=False)
         started_here = True
     try:
-        task = ray.remote(_run_seed_streamed)
+        # No retries: a retried task would append to the partial file again; a seed whose
+        # worker died fails the run instead, and resume continues it from its checkpoint.
+        task = ray.remote(max_retries=0)(_run_seed_streamed)
         cfg_data = cfg.model_dump(mode="json")
         refs = {s: task.remote(kind.name, cfg_data, s, str(rd.path), kept_counts.get(s, 0),
                                workers, "ray") for s in seeds}
