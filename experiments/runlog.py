@@ -273,6 +273,25 @@ class RunDir:
     def records(self) -> list[dict]:
         return read_jsonl(self.metrics_path)[0]
 
+    def all_records(self) -> list[dict]:
+        """Every record so far: metrics.jsonl's, and those of seeds still running as Ray
+        tasks (their partial files, :meth:`seed_records`), so that a running Ray run can be
+        shown and plotted."""
+        records = self.records()
+        pdir = self.path / "partial"
+        if not pdir.exists():
+            return records
+        finished = self.finished_seeds()
+        for p in sorted(pdir.glob("*.jsonl")):
+            try:
+                seed = int(p.stem)
+            except ValueError:
+                continue
+            if seed not in finished:
+                mine = self.seed_records(seed, records)
+                records = [r for r in records if r.get("seed") != seed] + mine
+        return records
+
     def seed_records(self, seed: int, records: list[dict] | None = None) -> list[dict]:
         """An unfinished seed's records so far: its records in metrics.jsonl (``records``:
         that file's records, already read) followed by its partial file's, torn lines
@@ -345,7 +364,7 @@ class RunData:
         meta = rd.meta()
         summary = json.loads(rd.summary_path.read_text()) if rd.summary_path.exists() else None
         return cls(path=Path(path), kind=config.get("kind", meta.get("kind", "")), config=config,
-                   meta=meta, summary=summary, records=rd.records())
+                   meta=meta, summary=summary, records=rd.all_records())
 
     def records_of(self, seed: int | None = None, **match: Any) -> list[dict]:
         """Records of one seed (or all) whose fields equal ``match``."""

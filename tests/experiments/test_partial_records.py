@@ -4,7 +4,7 @@ states a kill in the middle of moving them leaves behind."""
 
 import json
 
-from experiments.runlog import RunDir
+from experiments.runlog import RunData, RunDir
 
 
 def _run(tmp_path, metrics, partials):
@@ -54,3 +54,9 @@ def test_prune_moves_kept_records_to_the_backend_that_runs_next(tmp_path):
     rd.prune_for_resume({0: None, 1: 5, 2: 4})
     assert rd.records() == _recs(0, 0, 3) + _recs(1, 0, 5) + _recs(2, 0, 4)
     assert not list((rd.path / "partial").glob("*.jsonl"))
+
+
+def test_a_running_ray_run_loads_with_its_partial_records(tmp_path):
+    rd = _run(tmp_path, _recs(0, 0, 3), {1: _recs(1, 0, 2), 2: _recs(2, 0, 4)})
+    rd.write_seed_result(2, {"done": True})      # seed 2 finished: its partial is stale
+    assert RunData.load(rd.path).records == _recs(0, 0, 3) + _recs(1, 0, 2)
