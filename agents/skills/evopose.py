@@ -111,9 +111,14 @@ Choices (the seed does not fix them):
   (held out): 74 -> 74 of 83 and 74 -> 76 of 87, clean 15/18 both; no scene lost on any
   seed; CPU time the same (paired on seed 0's 108 scenes, +0.3 ms median). Polishing the 5
   final candidates at 6 px, in 3 re-matched rounds, or ranking them unpolished too changed
-  no clean scene. Not changed (outside this module): ``hull_visibility`` counts ~5 of the 15
-  corners a clean satellite image shows as hidden (panel corners off the camera-facing hull
-  facets), so the mutual score and this acceptance weigh 10 of its 15 pairs.
+  no clean scene. Then :func:`agents.skills.evopose_problem.hull_visibility` was found to
+  count the satellite's 4 inner panel corners, which lie inside the model's convex hull, as
+  never seen, so the mutual score and this acceptance weighed 10-11 of a clean satellite
+  image's 15 pairs (the truth of a noise-free image scored 180 px^2); points inside the hull
+  now count as seen (floor 0-36 px^2). On the 324 ``pose_grid`` scenes it moved 17
+  satellite answers, most nearer the truth, and solved the same 92 / 80 / 83 scenes of
+  seeds 0 / 1 / 2: seed 2's 2 px satellite of scene 61 (a search failure above) is solved
+  and its scene 60 is lost (the truth scores better than the answer: a search failure).
 """
 
 from __future__ import annotations

@@ -250,9 +250,15 @@ _HULLS: dict = {}
 
 
 def hull_visibility(pop, model_points) -> np.ndarray:
-    """Which model points face the camera at each chromosome, (N, M) bool: a point is seen when
-    one of the model's convex-hull facets that hold it faces the camera (self-occlusion of a
-    convex object; all points of a flat or degenerate model count as seen)."""
+    """Which model points face the camera at each chromosome, (N, M) bool: a point on the
+    model's convex hull is seen when one of the hull facets that hold it faces the camera
+    (self-occlusion of a convex object); a point inside the hull (a thin part's corner, such as
+    the satellite's inner panel corners) and every point of a flat or degenerate model count
+    as seen, since the hull cannot tell what hides them. (Until 2026-12-24 points inside the
+    hull counted as never seen: the satellite's 4 inner panel corners were charged nothing and
+    matched nothing, so the truth of a noise-free satellite image scored about 180 px^2 under
+    the squared mutual score; on the 324 ``pose_grid`` scenes the change moved 17 satellite
+    answers, most nearer the truth, and solved as many scenes as before.)"""
     from scipy.spatial import ConvexHull, QhullError
 
     m = np.asarray(model_points, dtype=float)
@@ -262,7 +268,9 @@ def hull_visibility(pop, model_points) -> np.ndarray:
             h = ConvexHull(m)
             inc = np.zeros((len(h.simplices), len(m)), dtype=bool)
             inc[np.repeat(np.arange(len(h.simplices)), 3), h.simplices.ravel()] = True
-            _HULLS[key] = (h.equations[:, :3].copy(), m[h.simplices].mean(axis=1), inc)
+            inside = np.ones(len(m), dtype=bool)
+            inside[h.vertices] = False
+            _HULLS[key] = (h.equations[:, :3].copy(), m[h.simplices].mean(axis=1), inc, inside)
         except (QhullError, ValueError):
             _HULLS[key] = None
         if len(_HULLS) > 64:
@@ -271,12 +279,12 @@ def hull_visibility(pop, model_points) -> np.ndarray:
     pop = np.atleast_2d(np.asarray(pop, dtype=float))
     if hull is None:
         return np.ones((len(pop), len(m)), dtype=bool)
-    normals, centres, inc = hull
+    normals, centres, inc, inside = hull
     R = rotation_matrices(pop[:, 3:6])
     n_c = np.einsum("nij,fj->nfi", R, normals)
     c_c = np.einsum("nij,fj->nfi", R, centres) + pop[:, None, :3]
     facing = (n_c * c_c).sum(-1) < 0.0  # (N, F)
-    return (facing.astype(np.int32) @ inc.astype(np.int32)) > 0
+    return ((facing.astype(np.int32) @ inc.astype(np.int32)) > 0) | inside
 
 
 def robust_fitness(pop, model_points, image_points, K, tau: float, w_model: float = 1.0,

@@ -12,6 +12,7 @@ from agents.skills.evopose_problem import (
     annealed_tau,
     chromosome_from_pose,
     fitness_eq11,
+    hull_visibility,
     fitness_eq11_torch,
     make_intrinsics,
     pose_from_chromosome,
@@ -176,3 +177,34 @@ def test_bad_intrinsics_refused():
         validate_intrinsics([[1, 0, 1], [0, 1, 1], [0, 1, 1]])
     with pytest.raises(ValueError, match="tau"):
         PoseProblem(CUBE, np.zeros((3, 2)), K, tau_start=1.0, tau_end=2.0)
+
+
+def _random_views(model, n, rng):
+    from agents.skills.evopose_scenes import visible_mask
+
+    for _ in range(n):
+        R = Rotation.random(random_state=rng).as_matrix()
+        t = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), 8.0]) * model.size
+        chrom = chromosome_from_pose(R, t)
+        yield hull_visibility(chrom[None, :], model.points)[0], visible_mask(model, R, t, K)
+
+
+@pytest.mark.parametrize("name", ["cube", "bar"])
+def test_hull_visibility_of_a_box_is_the_camera_facing_faces(name):
+    from agents.skills.evopose_scenes import make_model
+
+    m = make_model(name)
+    for seen, truth in _random_views(m, 200, np.random.default_rng(1)):
+        assert np.array_equal(seen, truth)
+
+
+def test_hull_visibility_counts_points_inside_the_hull_as_seen():
+    # the satellite's inner panel corners (8, 9, 12, 13) lie inside the convex hull of the body
+    # and the outer panel corners: the hull cannot tell what hides them, so they are seen;
+    # and the hull never claims a corner that the scene's box-face and panel rule hides
+    from agents.skills.evopose_scenes import make_model
+
+    m = make_model("satellite")
+    for seen, truth in _random_views(m, 200, np.random.default_rng(2)):
+        assert seen[[8, 9, 12, 13]].all()
+        assert not (seen & ~truth).any()
