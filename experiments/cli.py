@@ -2,7 +2,8 @@
 
 ``robosphere run [CONFIG] [--set KEY=VALUE]... [--seeds N | --seed S] [--out DIR]
 [--backend local|ray] [--workers N] [--ray-address ADDR]``, ``robosphere resume RUN_DIR
-[--backend local|ray] [--workers N] [--ray-address ADDR]``, ``robosphere plot RUN_DIR... [--out DIR]``, ``robosphere show RUN_DIR``, ``robosphere list``.
+[--backend local|ray] [--workers N] [--ray-address ADDR]``, ``robosphere plot RUN_DIR...
+[--out DIR]``, ``robosphere show RUN_DIR``, ``robosphere list``.
 
 Bad input exits with status 2 and one message on stderr, no traceback; Ctrl-C (or SIGTERM)
 marks the run ``interrupted`` and exits with 130. :func:`main` installs its own SIGINT and

@@ -34,6 +34,22 @@ def test_layout_hand_worked():
     assert {p.path: p.cell for p in layout(g3)}["root/left/left"] == (0, 1, 1)
 
 
+def test_layout_follows_a_node_changed_in_place_and_shares_read_only_frames():
+    # layout caches cells and frames per skeleton (paths and quarter turns): turning a node
+    # in place must give the new placement, equal to the hand-worked one above, and the
+    # cached frames must not be writable by a caller
+    inner = J(left=B())
+    g = G(Node("head", 0, (), {"left": inner}))
+    assert {p.path: p.cell for p in layout(g)}["root/left/left"] == (-1, 1, 0)
+    inner.rotation = 1
+    placed = {p.path: p for p in layout(g)}
+    assert placed["root/left/left"].cell == (0, 1, 1)
+    with pytest.raises(ValueError):
+        placed["root/left"].rot[0, 0] = 5
+    inner.rotation = 0
+    assert {p.path: p.cell for p in layout(g)}["root/left/left"] == (-1, 1, 0)
+
+
 def test_num_modules_and_dof():
     g = G(Node("head", 0, (), {"front": J(left=B(), front=J())}))
     assert g.num_modules == 4 and g.num_dof == 4
