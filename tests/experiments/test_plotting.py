@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -309,8 +310,14 @@ def test_ecosystem_pictures_evolution_vs_control_lineage_gallery_and_arena_gif(t
     figs = _plot(eco_plot, [_eco_run()], tmp_path)
     assert time.perf_counter() - t0 < 15
     for name in ("population.png", "births_deaths.png", "bank.png", "diversity.png", "evolution.png",
-                 "lineage.png", "gallery.png", "arena.gif"):
+                 "lineage.png", "gallery.png", "arena.gif", "selection.png", "selection.json"):
         assert (tmp_path / name).exists(), name
+    sel = json.loads((tmp_path / "selection.json").read_text())
+    assert [(r["seed"], r["arm"]) for r in sel["per_seed"]] == [
+        (0, "evolution"), (0, "control"), (1, "evolution"), (1, "control")]
+    assert sel["mean"]["evolution"]["seeds"] == 2
+    # the one completed life with a newborn speed per seed and arm (child 4, dead at tick 100)
+    assert all(r["lives"] == 1 and r["differential"] is None for r in sel["per_seed"])
     evo = figs["evolution.png"]
     assert len(evo.axes) == 3 and _bands(evo) == 6              # 3 panels x 2 arms, 2 seeds each
     for ax in evo.axes:

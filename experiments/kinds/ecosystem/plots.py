@@ -17,6 +17,14 @@ one colour per run):
   window's mean for that seed). The title quotes the summaries' ``newborn_speed_gain`` and
   ``control_newborn_speed_gain`` (mean over seeds) when they are there. Not drawn for runs
   whose records have neither ``newborn_speed`` nor ``intake_rate`` (older runs).
+- ``selection.png`` and ``selection.json`` — **why** newborn speed changes or not
+  (:mod:`experiments.kinds.ecosystem.selection`): per seed and arm the standardized selection
+  differential on newborn speed (S / sd, points, and the correlation of energy gathered with
+  children, crosses), the parent-offspring regression of newborn speed (pooled seeds, slope =
+  heritability in the legend) and the share of lives that fed against the distance from the
+  first logged position to the nearest source (pooled seeds). The JSON holds every figure per
+  seed and arm and their means over seeds. Only the first run's; not drawn for runs without
+  birth and death records.
 
 When a run has a control arm (records with ``arm = "control"``), population and diversity
 draw it dashed; births, bank and every one-seed picture show the evolution arm (records
@@ -59,6 +67,8 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.kinds.ecosystem.selection import (DISTANCE_BANDS, Selection, selection_figures,
+                                                   selection_summary)
 from experiments.plotting import colour, first_seed, per_seed_summaries, pyplot, seed_band
 from experiments.plotting import save as save_figure
 
@@ -253,6 +263,12 @@ def plot(runs, out_dir: Path) -> list[Path]:
     fig = _evolution(plt, runs)
     if fig is not None:
         save(fig, "evolution.png")
+    sel = selection_figures(runs[0].records)
+    if any(f.lives for f in sel):
+        save(_selection(plt, sel), "selection.png")
+        path = out_dir / "selection.json"
+        path.write_text(json.dumps(selection_summary(sel), indent=1) + "\n")
+        paths.append(path)
 
     # one-seed pictures: the first run's first seed, evolution arm
     run0 = runs[0]
@@ -347,8 +363,76 @@ def _evolution(plt, runs):
                     color="grey")
     title = f"evolution vs control, {WINDOWS} time windows (solid: evolution, dashed: control)"
     if gains:
-        title += "\nnewborn speed gain, m/s (mean over seeds): " + "; ".join(gains)
+        title += ("\nnewborn speed gain, last over first quarter (mean over seeds): "
+                  + "; ".join(gains))
     fig.suptitle(title, fontsize=9)
+    return fig
+
+
+def _selection(plt, sel: list[Selection]):
+    """selection.png: selection on newborn speed, its heritability and the birthplace effect."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    arms = list(dict.fromkeys(f.arm for f in sel))
+    ax = axes[0]
+    for k, arm in enumerate(arms):
+        rows = [f for f in sel if f.arm == arm]
+        c = colour(k)
+        xs = k + np.linspace(-0.15, 0.15, len(rows)) if len(rows) > 1 else [k]
+        ax.plot(xs, [np.nan if f.standardized is None else f.standardized for f in rows], "o",
+                color=c, label=f"{arm}: S / sd (newborn speed)")
+        ax.plot(xs, [np.nan if f.intake_fitness_corr is None else f.intake_fitness_corr
+                     for f in rows], "x", color=c, label=f"{arm}: corr(energy gathered, children)")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xticks(range(len(arms)), arms)
+    ax.set_ylabel("per seed")
+    ax.set_title("selection on newborn speed", fontsize=9)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=6)
+    ax = axes[1]
+    for k, arm in enumerate(arms):
+        pc = np.array([p for f in sel if f.arm == arm for p in f.parent_child], dtype=float)
+        if len(pc) == 0:
+            continue
+        h2 = [f.heritability for f in sel if f.arm == arm and f.heritability is not None]
+        lab = f"{arm}: slope {np.mean(h2):.2f} (mean over seeds)" if h2 else arm
+        ax.plot(pc[:, 0], pc[:, 1], ".", color=colour(k), ms=2, alpha=0.4, label=lab)
+        if len(pc) > 1 and np.ptp(pc[:, 0]) > 0:
+            a, b = np.polyfit(pc[:, 0], pc[:, 1], 1)
+            x = np.linspace(pc[:, 0].min(), pc[:, 0].max(), 2)
+            ax.plot(x, a * x + b, color=colour(k), lw=1.5)
+    ax.set_xlabel("mid-parent newborn speed, m/s")
+    ax.set_ylabel("child newborn speed, m/s")
+    ax.set_title("inheritance (parent-offspring regression)", fontsize=9)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=6)
+    ax = axes[2]
+    names = ["<= 1 r", "1-2 r", "2-4 r", "> 4 r"][:len(DISTANCE_BANDS) + 1]
+    width = 0.8 / max(1, len(arms))
+    for k, arm in enumerate(arms):
+        rows = [f for f in sel if f.arm == arm and f.band_counts]
+        if not rows:
+            continue
+        n = np.sum([f.band_counts for f in rows], axis=0)
+        fed = np.sum([[0.0 if v is None else v * c for v, c in zip(f.fed_by_distance,
+                                                                   f.band_counts)]
+                      for f in rows], axis=0)
+        share = np.where(n > 0, fed / np.maximum(n, 1), np.nan)
+        x = np.arange(len(n)) + (k - (len(arms) - 1) / 2) * width
+        ax.bar(x, share, width, color=colour(k), label=arm)
+        for xi, si, ni in zip(x, share, n):
+            if ni:
+                ax.text(xi, (0 if np.isnan(si) else si) + 0.02, str(int(ni)), ha="center",
+                        fontsize=6)
+    ax.set_xticks(range(len(names)), names)
+    ax.set_xlabel("first seen at, distance to the nearest source\n(r: feeding radius)",
+                  fontsize=8)
+    ax.set_ylabel("share of lives that fed (n above)")
+    ax.set_ylim(0, 1.1)
+    ax.set_title("birthplace and intake", fontsize=9)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=6)
+    fig.suptitle("why newborn speed changes or not: completed lives, "
+                 f"{len({f.seed for f in sel})} seed(s)", fontsize=9)
     return fig
 
 
