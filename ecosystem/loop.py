@@ -14,11 +14,12 @@ One :meth:`Ecosystem.tick` (``substeps`` physics steps of 1/240 s) does, in orde
    child genome; a conception needs the child's modules in the organ bank (taken at once) and
    a viability test in the sandbox (else a miscarriage); the test's speed is the child's
    *newborn speed* (its inherited body and brain, before school);
-6. *release*: ``gestation`` s after conception the schooled child is built where its parents
-   met, with the energy they gave it. The school (:mod:`ecosystem.school`) starts at conception
-   with its own seed drawn from the world's generator, on ``school_workers`` worker processes
-   (:meth:`evolution.Evaluator.submit`) while the world goes on, or in this process at release
-   when there are none; the result, and so every record, is the same either way (tested);
+6. *release*: ``gestation`` s after conception the schooled child is built where its parents met
+   (or anywhere, ``mating.birthplace``), with the energy they gave it. The school
+   (:mod:`ecosystem.school`) starts at conception with its own seed drawn from the world's
+   generator, on ``school_workers`` worker processes (:meth:`evolution.Evaluator.submit`) while
+   the world goes on, or in this process at release when there are none; the result, and so
+   every record, is the same either way (tested);
 7. *death*: energy <= 0 or age >= ``max_age``: the body is removed and its modules go back to
    the bank.
 
@@ -261,7 +262,8 @@ class Ecosystem:
         self.next_id += 1
         ind.calibrate_at = self.tick_count + self.window
         ind.next_check = ind.calibrate_at + self.window
-        self._place(ind, None if p["near"] is None else np.asarray(p["near"]))
+        near = p["near"] if self.s.mating.birthplace == "parents" else None
+        self._place(ind, None if near is None else np.asarray(near))
         self.living.append(ind)
         self.lineage.born(LineageEntry(ind.id, list(parents), self.tick_count,
                                        genotype.num_modules, genotype.hash()))

@@ -96,7 +96,12 @@ class MatingSettings(_Table):
     accepting the other: a robot accepts a partner whose observed speed is at least
     ``choosiness`` times its own. Each parent gives ``energy_share`` of its energy to the child.
     ``inheritance``: "lamarckian" (the child inherits the parents' learned brain parameters)
-    or "darwinian" (only their genotypes)."""
+    or "darwinian" (only their genotypes). ``birthplace``: a child is released within 1 m of
+    where its parents met ("parents") or on a free spot drawn anywhere on the floor
+    ("anywhere"). Near the parents, a child inherits their place as well as their genes:
+    parents met where they had eaten, so the child starts near a source; "anywhere" removes
+    that inheritance of place, so that finding energy is left to the child's own sensing and
+    movement."""
 
     range: float = Field(1.5, gt=0, le=10.0, description="heads closer than this meet, m")
     min_energy: float = Field(20.0, ge=0, description="energy needed to be willing, J")
@@ -109,6 +114,8 @@ class MatingSettings(_Table):
     inheritance: Literal["lamarckian", "darwinian"] = Field(
         "lamarckian", description="child brains inherit learned parameters or only genotypes")
     mutation: bool = Field(True, description="mutate the child after crossover")
+    birthplace: Literal["parents", "anywhere"] = Field(
+        "parents", description="a child is released near where its parents met, or anywhere")
 
 
 class ViabilitySettings(_Table):

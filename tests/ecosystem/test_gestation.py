@@ -68,3 +68,28 @@ def test_extinction_stays_a_logged_outcome(mode):
         for _ in range(40):
             eco.tick()
         assert eco.extinct and any(e["event"] == "extinction" for e in eco.drain_events())
+
+
+@pytest.mark.parametrize("birthplace", ["parents", "anywhere"])
+def test_birthplace_near_the_parents_or_anywhere(birthplace):
+    fast = dict(mating={"min_age": 0.2, "min_energy": 5.0, "cooldown": 0.5, "range": 10.0,
+                        "choosiness": 0.0, "birthplace": birthplace})
+    s = tiny(gestation=0.5, arena={"size": 6.0}, **fast)
+    with Ecosystem(s, 0) as eco:
+        placed = []
+        place = eco._place
+
+        def spy(ind, near):
+            place(ind, near)
+            placed.append((ind.parents, near, ind.prev_xy.copy()))
+
+        eco._place = spy
+        for _ in range(120):
+            eco.tick()
+    children = [(near, xy) for parents, near, xy in placed if parents]
+    assert children, "the test world produced no child"
+    if birthplace == "parents":     # within 1 m of the meeting point along each axis
+        assert all(near is not None and np.all(np.abs(xy - near) <= 1.0 + 1e-9)
+                   for near, xy in children)
+    else:
+        assert all(near is None for near, _ in children)
