@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ecosystem.inworld import Learner
 from ecosystem.organ_bank import module_counts
 from ecosystem.repair import Window
 from modules.genome import Genome, layout
@@ -80,6 +81,7 @@ class Individual:
     window: Window = field(default_factory=Window)
     expected_up: list | None = None  # expected head up vector in free space
     learnt_windows: int = 0          # healthy free windows in the expectation
+    learner: Learner | None = None   # in-world learning (:mod:`ecosystem.inworld`)
     _counted: tuple = field(default=(None, 0), repr=False, compare=False)
 
     @property
@@ -127,7 +129,8 @@ class Individual:
                 "suspicion": self.suspicion,
                 "known_locked": sorted([list(k) for k in self.known_locked]),
                 "window": self.window.to_state(), "expected_up": self.expected_up,
-                "learnt_windows": self.learnt_windows}
+                "learnt_windows": self.learnt_windows,
+                "learner": None if self.learner is None else self.learner.to_state()}
 
     @classmethod
     def from_state(cls, d: dict[str, Any]) -> "Individual":
@@ -148,4 +151,5 @@ class Individual:
                    window=Window.from_state(d.get("window")),
                    expected_up=d.get("expected_up"),
                    learnt_windows=int(d.get("learnt_windows",
-                                            0 if d["expected_speed"] is None else 2)))
+                                            0 if d["expected_speed"] is None else 2)),
+                   learner=Learner.from_state(d.get("learner")))

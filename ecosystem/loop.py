@@ -7,6 +7,8 @@ One :meth:`Ecosystem.tick` (``substeps`` physics steps of 1/240 s) does, in orde
 2. *measure*: head speed and joint tracking error (EMAs), actuation power from the motors'
    torques and speeds;
 3. *energy*: pay living (W per module) and actuation costs, feed at sources, regrow sources;
+   then, with ``inworld.enabled``, end the in-world learning windows that are due and set
+   the next brains (:mod:`ecosystem.inworld`);
 4. *faults and self-repair*: draw faults, run each robot's detector at the end of its window,
    re-learn in the sandbox when it fires, and log before/after/repair speeds
    (:mod:`ecosystem.repair`);
@@ -55,9 +57,12 @@ checkpoint then go through the same rebuild from the same numbers and continue i
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pybullet as pb
 
+from ecosystem import inworld
 from ecosystem.control import dof_keys, drive, pad_robots, read_joints, sense
 from ecosystem.individual import EMA_TAU, Individual
 from ecosystem.lineage import Lineage, LineageEntry
@@ -71,7 +76,7 @@ from ecosystem.viability import viability_test
 from ecosystem.world import Arena, feed
 from modules.brain import BrainBatch
 from modules.genome import Genome, layout
-from modules.operators import random_genome
+from modules.operators import param_bounds, param_vector, random_genome, with_params
 from modules.phenotype import World, build, head_poses, remove
 from modules.terrain import RoughTerrain, height_at
 
@@ -377,6 +382,8 @@ class Ecosystem:
                 ind.track += self.alpha * (float(track[row]) - ind.track)
                 ind.energy = float(energy[row])
                 ind.gathered += float(gain[row])
+            if s.inworld.enabled:
+                changed |= self._learn_in_world(xy)
             changed |= self._faults_and_repair()
             changed |= (self._mating() if s.selection.mode == "natural"
                         else self._random_mating())
@@ -392,6 +399,38 @@ class Ecosystem:
         if not self.living and not self.extinct:
             self.extinct = True
             self.events.append({"event": "extinction", "tick": self.tick_count})
+
+    def _learn_in_world(self, xy: np.ndarray) -> bool:
+        """End the in-world learning windows that are due and set the next brains
+        (:mod:`ecosystem.inworld`); True when a brain changed."""
+        cfg = self.s.inworld
+        w = self.s.to_ticks(cfg.window)
+        t = self.tick_count
+        changed = False
+        for row, ind in enumerate(self.living):
+            lr = ind.learner
+            if lr is None:
+                ind.learner = inworld.start(param_vector(ind.body), t, xy[row], ind.gathered)
+                continue
+            if t - lr.start_tick < w:
+                continue
+            p = param_vector(ind.body)
+            if len(p) != len(lr.running) or not np.array_equal(p, lr.running):
+                ind.learner = inworld.start(p, t, xy[row], ind.gathered)   # changed elsewhere
+                continue
+            f = inworld.window_fitness(lr, cfg.fitness, xy[row], ind.gathered, w * self.dt)
+            nxt = inworld.advance(lr, f, self.rng, param_bounds(ind.body), cfg.sigma, t,
+                                  xy[row], ind.gathered)
+            self.counts["inworld_windows"] = self.counts.get("inworld_windows", 0) + 1
+            if lr.trial and nxt.incumbent == lr.running:
+                self.counts["inworld_accepted"] = self.counts.get("inworld_accepted", 0) + 1
+            if nxt.running != lr.running:
+                ind.body = with_params(ind.body, np.asarray(nxt.running))
+                # the brain as built (clipped to its bounds) is what the window runs
+                nxt = replace(nxt, running=tuple(float(v) for v in param_vector(ind.body)))
+                changed = True
+            ind.learner = nxt
+        return changed
 
     def _faults_and_repair(self) -> bool:
         """Draw faults; add this tick's senses to every robot's detection window and judge
@@ -658,21 +697,25 @@ class Ecosystem:
         c = self.counts
         intake = c["window_intake"] / c["window_robot_s"] if c.get("window_robot_s") else 0.0
         c["window_intake"], c["window_robot_s"] = 0.0, 0.0
-        return {"tick": self.tick_count, "sim_s": self.tick_count * self.dt,
-                "population": self.population, "pending": len(self.pending),
-                "intake_rate": float(intake),
-                "mean_modules": float(np.mean([i.body.num_modules for i in self.living]))
-                if self.living else 0.0,
-                "births": self.counts["births"], "deaths": self.counts["deaths"],
-                "miscarriages": self.counts["miscarriages"], "matings": self.counts["matings"],
-                "faults": self.counts["faults"], "repairs": self.counts["repairs_done"],
-                "repairs_started": self.counts["repairs"],
-                "bank_modules": self.bank.total, "world_modules": self.world_modules(),
-                "mean_energy": float(np.mean(e)) if e else 0.0,
-                "max_energy": float(np.max(e)) if e else 0.0,
-                "mean_speed": float(np.mean(v)) if v else 0.0,
-                "diversity": diversity([i.body for i in self.living]),
-                "source_stock": float(self.arena.stock.sum())}
+        out = {"tick": self.tick_count, "sim_s": self.tick_count * self.dt,
+               "population": self.population, "pending": len(self.pending),
+               "intake_rate": float(intake),
+               "mean_modules": float(np.mean([i.body.num_modules for i in self.living]))
+               if self.living else 0.0,
+               "births": self.counts["births"], "deaths": self.counts["deaths"],
+               "miscarriages": self.counts["miscarriages"], "matings": self.counts["matings"],
+               "faults": self.counts["faults"], "repairs": self.counts["repairs_done"],
+               "repairs_started": self.counts["repairs"],
+               "bank_modules": self.bank.total, "world_modules": self.world_modules(),
+               "mean_energy": float(np.mean(e)) if e else 0.0,
+               "max_energy": float(np.max(e)) if e else 0.0,
+               "mean_speed": float(np.mean(v)) if v else 0.0,
+               "diversity": diversity([i.body for i in self.living]),
+               "source_stock": float(self.arena.stock.sum())}
+        if self.s.inworld.enabled:         # in-world learning windows scored, trials kept
+            out["inworld_windows"] = self.counts.get("inworld_windows", 0)
+            out["inworld_accepted"] = self.counts.get("inworld_accepted", 0)
+        return out
 
     def positions(self) -> dict:
         """Every living robot's ``[id, x, y, yaw]`` (m, rad) and the sources' stock (J)."""

@@ -195,6 +195,21 @@ class PhysicsSettings(_Table):
     solver_iterations: int = Field(50, ge=4, le=500, description="constraint-solver iterations")
 
 
+class InWorldSettings(_Table):
+    """In-world learning (:mod:`ecosystem.inworld`): with ``enabled``, every living robot
+    runs a (1+1)-ES on its brain over consecutive windows of ``window`` s of its life,
+    alternating the incumbent (re-measured) and a trial (Gaussian step ``sigma`` of each
+    parameter's range); ``fitness`` of a window: ``"displacement"`` (net head displacement /
+    window, m/s) or ``"intake"`` (energy eaten / window, J/s). Off by default."""
+
+    enabled: bool = Field(False, description="robots go on learning in the world")
+    window: float = Field(10.0, gt=0, le=600.0, description="length of a learning window, s")
+    sigma: float = Field(0.05, gt=0, le=1.0, description="mutation step of a trial, "
+                         "fraction of each parameter's range")
+    fitness: Literal["displacement", "intake"] = Field(
+        "displacement", description="what a window scores: displacement or intake")
+
+
 class SelectionSettings(_Table):
     """Who reproduces. ``mode = "natural"``: robots that meet, are willing and accept each
     other mate (:mod:`ecosystem.mating`), and robots die of hunger or age. ``mode =
@@ -229,6 +244,7 @@ class Settings(_Table):
     faults: FaultSettings = Field(default_factory=FaultSettings)
     physics: PhysicsSettings = Field(default_factory=PhysicsSettings)
     selection: SelectionSettings = Field(default_factory=SelectionSettings)
+    inworld: InWorldSettings = Field(default_factory=InWorldSettings)
     bank: dict[str, int] = Field(default_factory=lambda: {"head": 12, "joint": 40, "brick": 16},
                                  description="modules of each type in the initial provision")
     initial_population: int = Field(8, ge=0, le=1000, description="robots at the start")
