@@ -86,6 +86,26 @@ detection, measured on 2026-12-19 (seeds 0-2 each, 2-core VM):
   founders (``--set initial_population=30``) still fit the bank; the same with 10 solver
   iterations instead of 20 took 319 CPU s (7 % less), not enough to give up the physics
   the gaits were checked under.
+  Why newborns do not get faster (2026-12-24, from the hour-long run's records and
+  ``selection.png``; seeds 0-2 of the evolution arm, 170-610 completed lives each): a
+  robot's children follow the energy it ate (r = 0.86-0.90), but what it ate does not follow
+  its newborn speed (r = -0.12 to 0.10); it follows where it was first seen (r = -0.36 to
+  -0.44 with the distance to the nearest source: all robots first seen within one feeding
+  radius fed, 27-34 % of those two to four radii away). The selection differential on
+  newborn speed is -0.16 to -0.02 sd, with a parent-offspring heritability of 0.03-0.37:
+  the breeder's response is nil. Children are released near where their parents met, and
+  parents meet where they ate, so a child inherits its parents' place. And the speed the
+  school teaches does not last: a taught brain makes 0.23 m/s over the school's 0.8 s
+  rollouts and 0.04 m/s over 15 s (``benchmarks/ecosystem_transfer.py``), the world's
+  0.02-0.03 m/s. Pilots (seed 0, evolution arm, 600 simulated s, against the same 600 s
+  of the run: 85 births, newborn speed 0.92x from the first to the last quarter, world
+  speed 0.038 then 0.036 m/s): ``mating.birthplace = "anywhere"`` went extinct at 415 s
+  (selection differential +0.25 sd over 42 lives); with 15 sources and ``energy_share =
+  0.5`` as well it held 20-32 robots (100 births, 1.45x, world speed 0.029 then 0.050 m/s)
+  but the birthplace still decided who ate (r = -0.47) and the differential was -0.08 sd;
+  in-world learning (``inworld.enabled``, 10 s windows of displacement) held 20-32 robots
+  with 114 births, 1.37x, and world speed 0.043 then 0.064 m/s, differential -0.08 sd.
+  One seed of 600 s each: signs, not results.
 """
 
 from experiments.kinds.ecosystem.plots import plot
