@@ -16,6 +16,8 @@ record carries ``arm`` ("evolution" or "control"). Records (``metrics.jsonl``):
   living robots), ``mean_energy``, ``max_energy`` (J), ``intake_rate`` (J eaten per living
   robot per s since the previous record), ``mean_modules``, ``mean_speed`` (m/s),
   ``diversity`` (mean pairwise distance of body descriptors), ``source_stock`` (J), ``wall_s``;
+  with ``inworld.enabled`` also ``inworld_windows`` (in-world learning windows scored) and
+  ``inworld_accepted`` (trials kept), cumulative (:mod:`ecosystem.inworld`);
 - ``{"event": "arena"}`` once per arm (size, sources, feeding radius, obstacles,
   ``feeding_fraction``: share of the floor within feeding range) and, every
   ``positions_every`` ticks, ``{"event": "positions", "robots": [[id, x, y, yaw], ...]}``;
