@@ -89,12 +89,12 @@ detection, measured on 2026-12-19 (seeds 0-2 each, 2-core VM):
   iterations instead of 20 took 319 CPU s (7 % less), not enough to give up the physics
   the gaits were checked under.
   Why newborns do not get faster (2026-12-24, from the hour-long run's records and
-  ``selection.png``; seeds 0-2 of the evolution arm, 170-610 completed lives each): a
+  ``selection.png``; seeds 0-2 of the evolution arm, 170-632 completed lives each): a
   robot's children follow the energy it ate (r = 0.86-0.90), but what it ate does not follow
   its newborn speed (r = -0.12 to 0.10); it follows where it was first seen (r = -0.36 to
   -0.44 with the distance to the nearest source: all robots first seen within one feeding
   radius fed, 27-34 % of those two to four radii away). The selection differential on
-  newborn speed is -0.16 to -0.02 sd, with a parent-offspring heritability of 0.03-0.37:
+  newborn speed is -0.16 to -0.02 sd, with a parent-offspring heritability of 0.03-0.47:
   the breeder's response is nil. Children are released near where their parents met, and
   parents meet where they ate, so a child inherits its parents' place. And the speed the
   school teaches does not last: a taught brain makes 0.23 m/s over the school's 0.8 s
