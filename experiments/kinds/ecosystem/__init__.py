@@ -107,7 +107,10 @@ detection, measured on 2026-12-19 (seeds 0-2 each, 2-core VM):
   but the birthplace still decided who ate (r = -0.47) and the differential was -0.08 sd;
   in-world learning (``inworld.enabled``, 10 s windows of displacement) held 20-32 robots
   with 114 births, 1.37x, and world speed 0.043 then 0.064 m/s, differential -0.08 sd.
-  One seed of 600 s each: signs, not results.
+  In-world learning with its control on seed 1 (600 s; the run's first 600 s of seed 1: 82
+  births, 1.11x, world speed 0.035 m/s over 300-600 s, and its control 1.61x): 98 births,
+  0.97x against the control's 0.93x (84 births), world speed 0.046 m/s with selection and
+  0.035 m/s without, differential +0.04 sd. One seed of 600 s each: signs, not results.
 """
 
 from experiments.kinds.ecosystem.plots import plot
