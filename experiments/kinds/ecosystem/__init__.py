@@ -103,7 +103,7 @@ detection, measured on 2026-12-19 (seeds 0-2 each, 2-core VM):
   of the run: 85 births, newborn speed 0.92x from the first to the last quarter, world
   speed 0.038 then 0.036 m/s): ``mating.birthplace = "anywhere"`` went extinct at 415 s
   (selection differential +0.25 sd over 42 lives); with 15 sources and ``energy_share =
-  0.5`` as well it held 20-32 robots (100 births, 1.45x, world speed 0.029 then 0.050 m/s)
+  0.5`` as well it held 24-32 robots (100 births, 1.45x, world speed 0.029 then 0.050 m/s)
   but the birthplace still decided who ate (r = -0.47) and the differential was -0.08 sd;
   in-world learning (``inworld.enabled``, 10 s windows of displacement) held 20-32 robots
   with 114 births, 1.37x, and world speed 0.043 then 0.064 m/s, differential -0.08 sd.
