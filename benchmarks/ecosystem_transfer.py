@@ -4,7 +4,7 @@ the school's rollout length and over longer windows, in the same sandbox.
 The ``ecosystem_evolution`` world's robots move at 0.02-0.03 m/s (head positions every 15 s),
 while school reports 0.1-0.2 m/s; this measures where the difference comes from. For each of
 ``--bodies`` genomes (random viable founders drawn as :class:`ecosystem.Ecosystem` draws them,
-from ``--seed``; or, with ``--run DIR``, the genomes of the last births of that run's seed 0
+without the organ bank's limits, from ``--seed``; or, with ``--run DIR``, the genomes of the last births of that run's seed 0
 evolution arm), the newborn is schooled exactly as in the world (the bundled
 ``ecosystem_evolution`` config's school, physics and substeps, :func:`ecosystem.school.school_job`)
 and the taught brain is then rolled out alone on flat ground for each window of
@@ -41,14 +41,21 @@ from modules.operators import random_genome  # noqa: E402
 WINDOWS = (0.8, 1.5, 5.0, 15.0)
 
 
-def _founders(s, n: int, seed: int) -> list[Genome]:
+def _newborn_speed(g: Genome, s) -> tuple[bool, float]:
+    """The viability test's verdict and speed (m/s) of ``g`` in the world ``s``."""
+    v = viability_test(g, s.viability, substeps=s.substeps, max_modules=s.max_modules,
+                       physics=s.physics)
+    return v.viable, v.speed
+
+
+def _founders(s, n: int, seed: int) -> list[tuple[Genome, float]]:
     rng = np.random.default_rng(seed)
-    out: list[Genome] = []
+    out: list[tuple[Genome, float]] = []
     while len(out) < n:
         g = random_genome(rng, max_modules=s.max_modules, max_depth=s.max_depth, min_modules=2)
-        if viability_test(g, s.viability, substeps=s.substeps, max_modules=s.max_modules,
-                          physics=s.physics).viable:
-            out.append(g)
+        viable, speed = _newborn_speed(g, s)
+        if viable:
+            out.append((g, speed))
     return out
 
 
@@ -72,15 +79,16 @@ def main(argv=None) -> None:
     a = ap.parse_args(argv)
     _, _, cfg = load("ecosystem_evolution")
     s = to_settings(cfg)
-    genomes = _from_run(a.run, a.bodies) if a.run else _founders(s, a.bodies, a.seed)
-    school_args = (s.school.model_dump(mode="json"), s.substeps, s.physics.model_dump(mode="json"))
-    rows = []
     t0 = time.process_time()
-    for k, g in enumerate(genomes):
-        newborn = viability_test(g, s.viability, substeps=s.substeps, max_modules=s.max_modules,
-                                 physics=s.physics).speed
-        taught, reports = school_job((g.to_json(None), school_args[0], 1000 + k, school_args[1],
-                                      school_args[2]))
+    if a.run:
+        genomes = [(g, _newborn_speed(g, s)[1]) for g in _from_run(a.run, a.bodies)]
+    else:
+        genomes = _founders(s, a.bodies, a.seed)
+    school_cfg, physics = s.school.model_dump(mode="json"), s.physics.model_dump(mode="json")
+    rows = []
+    for k, (g, newborn) in enumerate(genomes):
+        taught, reports = school_job((g.to_json(None), school_cfg, 1000 + k, s.substeps,
+                                      physics))
         speeds = [rollout([taught], w, substeps=s.substeps, physics=s.physics)[0].speed
                   for w in WINDOWS]
         move = next((r.after for r in reports if r.stage == "move"), None)
