@@ -9,8 +9,17 @@ stepped as one :class:`modules.BrainBatch`, with the same control law and tick a
 (:mod:`ecosystem.control`). A *target* (a post like an energy source, or a box the size of a
 robot's head, like a mate) may stand ``distance`` m straight ahead of the head.
 
-Measured per candidate: horizontal displacement of the head (m), its speed over the rollout
-(m/s), the distance to the target at the start and at the end (m), whether physics blew up
+Settling (``settle`` s): a body is built in its rest pose, all joints at zero, and many bodies
+do not rest that way: they topple under gravity, or their gait throws them over in its first
+second, and the head travels 0.1-0.35 m doing so. Over a 1.5-s test that fall reads as 0.1-0.24
+m/s, more than most bodies ever walk (``benchmarks/ecosystem_transfer.py``). With ``settle`` >
+0 the brain runs for ``settle`` s first and every figure is measured from where the head is
+then, over the next ``seconds`` s, as :func:`modules.simulate` measures a gait after settling;
+``settle = 0`` measures from the build pose.
+
+Measured per candidate: horizontal displacement of the head (m), its speed over the measured
+window (m/s), the distance to the target at the start of the window and at the end (m), whether
+physics blew up
 (non-finite or > 50 m) and, when asked, whether two non-adjacent modules overlapped by more than
 ``penetration`` m at one of the sampled ticks (self-collision; modules of one body do not
 collide in pybullet, so the test asks for their closest points).
@@ -75,13 +84,16 @@ def self_collides(robot, genome: Genome, penetration: float) -> bool:
 def rollout(genomes: list[Genome], seconds: float, *, substeps: int, target: str | None = None,
             distance: float = 0.8, locked: list[set] | None = None,
             check_self_collision: bool = False, penetration: float = 0.005,
-            friction: float = 1.0, physics=None) -> list[SandboxResult]:
-    """Roll every genome out alone for ``seconds`` s; see the module docstring. ``locked``:
+            friction: float = 1.0, physics=None, settle: float = 0.0) -> list[SandboxResult]:
+    """Roll every genome out alone for ``settle + seconds`` s and measure the last ``seconds``
+    (see the module docstring). ``locked``:
     per genome, the DOF keys ``(path, k)`` held locked (a fault being re-learned);
     ``physics``: an :class:`ecosystem.settings.PhysicsSettings` (None: the default engine
     step and iterations)."""
     if target not in TARGETS:
         raise ValueError(f"target must be one of {TARGETS}, got {target!r}")
+    if not settle >= 0.0:
+        raise ValueError(f"settle must be >= 0 s, got {settle!r}")
     if not genomes:
         return []
     ts = TIME_STEP if physics is None else physics.time_step
@@ -110,15 +122,20 @@ def rollout(genomes: list[Genome], seconds: float, *, substeps: int, target: str
         tgt_xy = np.asarray(tgt_xy)
         dt = substeps * worlds[0].time_step
         n_ticks = max(1, int(round(seconds / dt)))
+        n_settle = int(round(settle / dt))
         brains = BrainBatch(genomes, dt)
         keys = [dof_keys(g) for g in genomes]
         pad = pad_robots(robots, brains.d, locked, keys)
-        start = np.array([r.start for r in robots])
-        d0 = np.linalg.norm(start[:, :2] - tgt_xy, axis=1)
+        start = built = np.array([r.start for r in robots])
+        d0 = d_build = np.linalg.norm(start[:, :2] - tgt_xy, axis=1)
         collided = np.zeros(len(robots), dtype=bool)
-        sample = max(1, n_ticks // 6)
-        for k in range(n_ticks):
-            _, _, inputs = sense(robots, shared_world=False)
+        total = n_settle + n_ticks
+        sample = max(1, total // 6)
+        for k in range(total):
+            pos, _, inputs = sense(robots, shared_world=False)
+            if n_settle and k == n_settle:         # the measured window starts here
+                start = pos.copy()
+                d0 = np.linalg.norm(start[:, :2] - tgt_xy, axis=1)
             targets = brains.step(inputs)
             q, _, _ = read_joints(robots, brains.d)
             drive(robots, targets, q, pad)
@@ -132,10 +149,13 @@ def rollout(genomes: list[Genome], seconds: float, *, substeps: int, target: str
         out = []
         for i in range(len(robots)):
             rel = pos[i] - start[i]
-            bad = not np.all(np.isfinite(rel)) or np.abs(rel).max() > 50.0
+            bad = not np.all(np.isfinite(rel)) or np.abs(pos[i] - built[i]).max() > 50.0
             disp = 0.0 if bad else float(np.linalg.norm(rel[:2]))
-            d1 = d0[i] if bad else float(np.linalg.norm(pos[i, :2] - tgt_xy[i]))
-            out.append(SandboxResult(disp, disp / (n_ticks * dt), float(d0[i]), float(d1),
+            if bad:
+                d_start = d1 = float(d_build[i])
+            else:
+                d_start, d1 = float(d0[i]), float(np.linalg.norm(pos[i, :2] - tgt_xy[i]))
+            out.append(SandboxResult(disp, disp / (n_ticks * dt), d_start, d1,
                                      bool(bad), bool(collided[i])))
         return out
     finally:

@@ -4,7 +4,11 @@ released into the world"; EvoSphere feature 4, lifetime learning).
 
 Stages, in the order of ``school.stages`` (each may be left out):
 
-- ``move``: fitness = speed of the head over the rollout in any direction, m/s;
+Every rollout runs the brain for ``school.settle`` s before its measured window of
+``school.seconds`` s (:mod:`ecosystem.sandbox`), so that a stage rewards moving, not falling
+over from the build pose.
+
+- ``move``: fitness = speed of the head over the window in any direction, m/s;
 - ``source``: a post like an energy source stands ``target_distance`` m ahead; fitness = how
   fast the head closed on it, ``(d_start - d_end) / seconds`` m/s;
 - ``mate``: the same with a box the size of a robot's head (what a mate looks like to the
@@ -78,7 +82,8 @@ def learn_stage(genome: Genome, stage: str, cfg: SchoolSettings, rng: np.random.
         gs = [with_params(genome, r) for r in rows]
         res = rollout(gs, cfg.seconds, substeps=substeps, target=_TARGET[stage],
                       distance=cfg.target_distance,
-                      locked=[locked or set()] * len(gs), physics=physics)
+                      locked=[locked or set()] * len(gs), physics=physics,
+                      settle=cfg.settle)
         return np.array([stage_fitness(stage, r, cfg.seconds) for r in res])
 
     def children() -> np.ndarray:

@@ -119,13 +119,18 @@ class MatingSettings(_Table):
 
 
 class ViabilitySettings(_Table):
-    """The sandbox test before birth: ``seconds`` of simulated life; a child slower than
+    """The sandbox test before birth: ``settle`` s with its brain running, then ``seconds``
+    s measured (:mod:`ecosystem.sandbox`: a body built in its rest pose may fall over first,
+    and that fall is not locomotion); a child slower than
     ``min_speed`` m/s cannot move; links of non-adjacent modules closer than
     ``-penetration`` m (i.e. overlapping by more than it) collide with each other. The
     child's speed in this test, with the brain it inherited and before school, is its
     *newborn speed* (the standard test of the evolution figures)."""
 
     seconds: float = Field(1.5, gt=0, le=30.0, description="sandbox test length, s")
+    settle: float = Field(1.5, ge=0, le=30.0, description="the brain runs this long before "
+                          "the test's window starts, so a body's first fall is not its "
+                          "speed, s")
     min_speed: float = Field(0.01, ge=0, description="slower than this cannot move, m/s")
     penetration: float = Field(0.03, ge=0, le=0.1,
                                description="module overlap that counts as self-collision, m")
@@ -134,7 +139,8 @@ class ViabilitySettings(_Table):
 class SchoolSettings(_Table):
     """Robot school: for each stage in ``stages`` a (1 + lambda)-ES on the brain parameters
     with ``offspring`` children per generation for ``generations`` generations, each child one
-    sandbox rollout of ``seconds`` s (``1 + generations * offspring`` rollouts a stage); mutation
+    sandbox rollout of ``settle + seconds`` s measured over its last ``seconds`` s (``1 +
+    generations * offspring`` rollouts a stage); mutation
     step ``sigma`` (fraction of each parameter's range). ``target_distance``: how far the source
     or mate stands in stages 2 and 3, m."""
 
@@ -142,7 +148,10 @@ class SchoolSettings(_Table):
         STAGES, description="school stages in order")
     generations: int = Field(2, ge=0, le=1000, description="ES generations per stage")
     offspring: int = Field(3, ge=1, le=256, description="ES children per generation")
-    seconds: float = Field(1.2, gt=0, le=30.0, description="one school rollout, s")
+    seconds: float = Field(1.2, gt=0, le=30.0, description="one school rollout's measured "
+                           "window, s")
+    settle: float = Field(1.5, ge=0, le=30.0, description="each rollout runs the brain this "
+                          "long before its window starts, s")
     sigma: float = Field(0.08, gt=0, le=1.0, description="ES step, fraction of each range")
     target_distance: float = Field(0.8, gt=0, le=5.0,
                                    description="distance of the source or mate in school, m")

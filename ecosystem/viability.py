@@ -2,7 +2,8 @@
 simulation. If it fails the test it is discarded – a function akin to miscarriage").
 
 The child is built and simulated alone in a sandbox (:func:`ecosystem.sandbox.rollout`) for
-``viability.seconds`` s. It is a miscarriage when it cannot be built (invalid genome, a body
+``viability.settle`` s and measured over the next ``viability.seconds`` s (the settling keeps a
+body's first fall out of its speed). It is a miscarriage when it cannot be built (invalid genome, a body
 pybullet refuses, or more modules than the world allows), when two of its non-adjacent modules
 overlap by more than ``penetration`` m at a sampled tick (self-collision), when physics blows
 up, or when its head moves slower than ``min_speed`` m/s (cannot move).
@@ -39,7 +40,7 @@ def viability_test(genome: Genome, cfg: ViabilitySettings, *, substeps: int,
         if genome.num_modules > max_modules:
             raise InvalidGenome(f"{genome.num_modules} modules > {max_modules}")
         (res,) = rollout([genome], cfg.seconds, substeps=substeps, check_self_collision=True,
-                         penetration=cfg.penetration, physics=physics)
+                         penetration=cfg.penetration, physics=physics, settle=cfg.settle)
     except (InvalidGenome, RuntimeError, TypeError):
         return Verdict(False, "cannot_build", 0.0)
     if res.self_collision:

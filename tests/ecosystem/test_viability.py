@@ -103,3 +103,39 @@ def test_sandbox_rollouts_in_reused_worlds_equal_rollouts_in_fresh_worlds(monkey
             w.close()
     assert reused == fresh
     assert len({r.speed for rs in fresh for r in rs}) > 10   # the brains differ: a real test
+
+
+def _toppling() -> Genome:
+    # no joints, so no brain: the head stands on one brick and a two-brick arm on its right
+    # pulls it over under gravity alone
+    return Genome(Node("head", 0, (), {"bottom": Node("brick"),
+                                       "right": Node("brick", 0, (), {"front": Node("brick")})}))
+
+
+def test_a_fall_from_the_build_pose_is_not_speed_once_settled():
+    g = _toppling()
+    fell = rollout([g], 1.5, substeps=8)[0]
+    settled = rollout([g], 1.5, substeps=8, settle=1.5)[0]
+    assert fell.displacement > 0.05          # the fall, read as 0.05 m/s of "speed"
+    assert settled.displacement < 1e-3       # lying still after it
+    fast = ViabilitySettings(seconds=1.5, settle=0.0)
+    assert viability_test(g, fast, substeps=8).viable
+    v = viability_test(g, ViabilitySettings(seconds=1.5, settle=1.5), substeps=8)
+    assert not v.viable and v.reason == "cannot_move"
+
+
+def test_the_measured_window_starts_where_settling_ends():
+    # same ticks, same physics: the distance to the target after `settle` s of one rollout is
+    # the distance at the end of a rollout of `settle` s
+    g = Genome(Node("head", 0, (), {"front": Node("joint", 0, (1.0, 0.0, 0.0, 1.0, 1.5, 0.0),
+                                                  {"front": Node("brick")})}))
+    first = rollout([g], 0.6, substeps=8, target="source")[0]
+    window = rollout([g], 0.4, substeps=8, target="source", settle=0.6)[0]
+    assert first.start_distance == pytest.approx(0.8)
+    assert window.start_distance == first.end_distance
+    assert window.start_distance != pytest.approx(0.8, abs=1e-3)
+
+
+def test_a_negative_settle_is_refused():
+    with pytest.raises(ValueError, match="settle must be >= 0"):
+        rollout([_bent(False)], 0.5, substeps=8, settle=-1.0)
