@@ -86,3 +86,39 @@ def test_lives_without_children_select_nothing_and_no_lives_give_none():
     assert f.lives == 2 and f.differential is None and f.fed_share == 0.0
     (g,) = selection_figures([{"event": "birth", "id": 0, "parents": [], "newborn_speed": 0.1}])
     assert g.lives == 0 and g.mean_speed is None and g.fed_share is None
+
+
+def test_search_speed_of_lives_born_away_from_food_by_hand():
+    # one source at (0, 0), feeding radius 0.5 m; head positions at 0, 10 and 20 s
+    tracks = {0: [(0, 2.0, 0.0), (10, 2.0, 0.0), (20, 2.0, 0.0)],   # stands still: 0 m/s
+              1: [(0, 2.0, 0.0), (10, 1.0, 0.0), (20, 0.2, 0.0),    # reaches food at 20 s,
+                  (30, 2.0, 0.0)],                                  # then leaves it
+              2: [(0, 0.0, 3.0), (10, 0.0, 2.0)],                   # 1 m in 10 s
+              3: [(0, 0.1, 0.0), (10, 2.0, 0.0)],                   # born at the source
+              4: [(0, 3.0, 0.0)],                                   # one position only
+              5: [(0, 3.0, 3.0), (10, 3.0, 3.5)]}                   # 0.5 m in 10 s
+    gathered = {0: 0.0, 1: 4.0, 2: 5.0, 3: 9.0, 4: 1.0, 5: 0.0}
+    newborn = {0: 0.02, 1: 0.05, 2: 0.04, 3: 0.3, 4: 0.1, 5: 0.01}
+    recs = [{"seed": 0, "event": "arena", "sources": [[0.0, 0.0]], "source_radius": 0.5}]
+    for i in tracks:
+        recs.append({"seed": 0, "event": "birth", "id": i, "parents": [],
+                     "newborn_speed": newborn[i]})
+        recs.append({"seed": 0, "event": "death", "id": i, "children": 1,
+                     "gathered": gathered[i]})
+    for t in (0, 10, 20, 30):
+        recs.append({"seed": 0, "event": "positions", "sim_s": float(t),
+                     "robots": [[i, x, y, 0.0] for i, tr in tracks.items()
+                                for (tt, x, y) in tr if tt == t]})
+    (f,) = selection_figures(recs)
+    # search speeds: id 0: 0; id 1: (1 + 0.8) m / 20 s (stops where it first is in range);
+    # id 2: 0.1; id 5: 0.05; ids 3 (born in range) and 4 (one position) are left out
+    v = {0: 0.0, 1: 1.8 / 20.0, 2: 0.1, 5: 0.05}
+    fed = {i: float(gathered[i] > 0) for i in v}
+    assert f.search_lives == 4
+    ids = sorted(v)
+    assert f.search_fed_corr == pytest.approx(
+        np.corrcoef([v[i] for i in ids], [fed[i] for i in ids])[0, 1])
+    assert f.newborn_search_corr == pytest.approx(
+        np.corrcoef([newborn[i] for i in ids], [v[i] for i in ids])[0, 1])
+    # ordered by search speed: (0, 5), (1,), (2,): fed shares 0, 1, 1
+    assert f.fed_by_search_speed == [0.0, 1.0, 1.0]

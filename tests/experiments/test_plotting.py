@@ -318,6 +318,8 @@ def test_ecosystem_pictures_evolution_vs_control_lineage_gallery_and_arena_gif(t
     assert sel["mean"]["evolution"]["seeds"] == 2
     # the one completed life with a newborn speed per seed and arm (child 4, dead at tick 100)
     assert all(r["lives"] == 1 and r["differential"] is None for r in sel["per_seed"])
+    assert all("search_fed_corr" in r and "fed_by_search_speed" in r for r in sel["per_seed"])
+    assert len(figs["selection.png"].axes) == 4
     evo = figs["evolution.png"]
     assert len(evo.axes) == 3 and _bands(evo) == 6              # 3 panels x 2 arms, 2 seeds each
     for ax in evo.axes:

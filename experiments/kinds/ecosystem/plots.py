@@ -22,7 +22,9 @@ one colour per run):
   differential on newborn speed (S / sd, points, and the correlation of energy gathered with
   children, crosses), the parent-offspring regression of newborn speed (pooled seeds, slope =
   heritability in the legend) and the share of lives that fed against the distance from the
-  first logged position to the nearest source (pooled seeds). The JSON holds every figure per
+  first logged position to the nearest source (pooled seeds), and, for the lives born beyond
+  one feeding radius, the fed share by third of their search speed in the world (mean over
+  seeds; the legend gives the correlation of newborn speed with it). The JSON holds every figure per
   seed and arm and their means over seeds. Only the first run's; not drawn for runs without
   birth and death records.
 
@@ -371,7 +373,7 @@ def _evolution(plt, runs):
 
 def _selection(plt, sel: list[Selection]):
     """selection.png: selection on newborn speed, its heritability and the birthplace effect."""
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    fig, axes = plt.subplots(1, 4, figsize=(15.5, 3.8))
     arms = list(dict.fromkeys(f.arm for f in sel))
     ax = axes[0]
     for k, arm in enumerate(arms):
@@ -429,6 +431,24 @@ def _selection(plt, sel: list[Selection]):
     ax.set_ylabel("share of lives that fed (n above)")
     ax.set_ylim(0, 1.1)
     ax.set_title("birthplace and intake", fontsize=9)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=6)
+    ax = axes[3]
+    for k, arm in enumerate(arms):
+        rows = [f for f in sel if f.arm == arm and len(f.fed_by_search_speed) == 3
+                and None not in f.fed_by_search_speed]
+        if not rows:
+            continue
+        share = np.mean([f.fed_by_search_speed for f in rows], axis=0)
+        x = np.arange(3) + (k - (len(arms) - 1) / 2) * width
+        nb = [f.newborn_search_corr for f in rows if f.newborn_search_corr is not None]
+        lab = f"{arm}: corr(newborn, search) {np.mean(nb):.2f}" if nb else arm
+        ax.bar(x, share, width, color=colour(k), label=lab)
+    ax.set_xticks(range(3), ["slowest third", "middle", "fastest third"])
+    ax.set_xlabel("search speed in the world (born beyond 1 r)", fontsize=8)
+    ax.set_ylabel("share of lives that fed (mean over seeds)")
+    ax.set_ylim(0, 1.1)
+    ax.set_title("does moving in the world decide who eats?", fontsize=9)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=6)
     fig.suptitle("why newborn speed changes or not: completed lives, "

@@ -22,7 +22,18 @@ death record's ``children`` (lifetime reproductive success):
   and ``fed_by_distance``: the fed share per distance band, in multiples of the feeding radius
   (``DISTANCE_BANDS``). In a world where locomotion decides who eats, ``z`` predicts intake and
   the birthplace matters little; where the birthplace decides, selection acts on where a robot
-  was put, which is not heritable through its genome.
+  was put, which is not heritable through its genome;
+- ``search_fed_corr`` and ``fed_by_search_speed``: over the lives first seen beyond one
+  feeding radius, with at least two logged positions, the *search speed* is the length of the
+  path through the robot's logged head positions (every ``positions_every`` ticks) from the
+  first one to the first one within feeding range of a source (or to the last one), over the
+  simulated time between them (m/s; a lower bound: positions are sampled). The figures are its
+  correlation with having eaten (0/1) and the fed share in each third of these lives ordered
+  by search speed (slowest first; :func:`numpy.array_split` of the order). Does moving in
+  the world decide who eats?
+- ``newborn_search_corr``: correlation of the newborn speed with the search speed over those
+  lives: does the newborn test measure how a robot moves in the world (after school, in the
+  crowd)? Selection on world movement reaches newborn speed only as far as this is positive.
 
 A correlation whose two sides do not both vary is None, as is the heritability with fewer
 than :data:`MIN_PAIRS` pairs. :func:`selection_figures` computes them;
@@ -67,6 +78,10 @@ class Selection:
     birthplace_corr: float | None
     fed_by_distance: list[float | None] = field(default_factory=list)
     band_counts: list[int] = field(default_factory=list)
+    search_lives: int = 0
+    search_fed_corr: float | None = None
+    fed_by_search_speed: list[float | None] = field(default_factory=list)
+    newborn_search_corr: float | None = None
     #: (mid-parent, child) newborn speeds of the pairs, m/s (for the figure; not in the JSON)
     parent_child: list[tuple[float, float]] = field(default_factory=list, repr=False)
 
@@ -108,11 +123,15 @@ def _one(seed: int, arm: str, rs: list[dict]) -> Selection:
 
     arena = next((r for r in rs if r.get("event") == "arena"), None)
     first: dict[int, tuple[float, float]] = {}
+    track: dict[int, list[tuple[float, float, float]]] = defaultdict(list)
     for r in rs:
         if r.get("event") == "positions":
+            t = float(r.get("sim_s", r.get("tick", 0)))
             for rid, x, y, *_ in r.get("robots", []):
                 first.setdefault(int(rid), (float(x), float(y)))
+                track[int(rid)].append((t, float(x), float(y)))
     bp, fed, counts = None, [], []
+    search: tuple = (0, None, [], None)
     if arena is not None and arena.get("sources") and arena.get("source_radius"):
         src = np.asarray(arena["sources"], dtype=float).reshape(-1, 2)
         with_pos = [k for k, i in enumerate(ids) if i in first]
@@ -126,6 +145,7 @@ def _one(seed: int, arm: str, rs: list[dict]) -> Selection:
                 m = (dist > lo if lo > 0 else dist >= lo) & (dist <= hi)
                 counts.append(int(m.sum()))
                 fed.append(float((gk[m] > 0).mean()) if m.any() else None)
+            search = _search(ids, speed, g, track, src, float(arena["source_radius"]))
 
     return Selection(seed=seed, arm=arm, lives=len(ids),
                      mean_speed=float(z.mean()) if len(ids) else None,
@@ -133,7 +153,37 @@ def _one(seed: int, arm: str, rs: list[dict]) -> Selection:
                      response=resp, fed_share=float((g > 0).mean()) if len(ids) else None,
                      speed_intake_corr=_corr(z, g), intake_fitness_corr=_corr(g, w),
                      birthplace_corr=bp, fed_by_distance=fed, band_counts=counts,
+                     search_lives=search[0], search_fed_corr=search[1],
+                     fed_by_search_speed=search[2], newborn_search_corr=search[3],
                      parent_child=pc)
+
+
+def _search(ids: list[int], speed: dict, gathered: np.ndarray, track: dict, src: np.ndarray,
+            radius: float) -> tuple[int, float | None, list[float | None], float | None]:
+    """(lives, search_fed_corr, fed_by_search_speed, newborn_search_corr); see the module
+    docstring."""
+    v, fed, z = [], [], []
+    for k, i in enumerate(ids):
+        t = np.asarray(track.get(i, []), dtype=float).reshape(-1, 3)
+        if len(t) < 2:
+            continue
+        near = np.linalg.norm(t[:, None, 1:] - src[None, :, :], axis=2).min(axis=1) <= radius
+        if near[0]:
+            continue
+        end = int(np.argmax(near)) if near.any() else len(t) - 1
+        seg = t[:end + 1]
+        if seg[-1, 0] <= seg[0, 0]:
+            continue
+        v.append(float(np.linalg.norm(np.diff(seg[:, 1:], axis=0), axis=1).sum()
+                       / (seg[-1, 0] - seg[0, 0])))
+        fed.append(float(gathered[k] > 0))
+        z.append(speed[i])
+    if not v:
+        return 0, None, [], None
+    order = np.argsort(v, kind="stable")
+    thirds = [float(np.mean(np.asarray(fed)[part])) if len(part) else None
+              for part in np.array_split(order, 3)]
+    return len(v), _corr(v, fed), thirds, _corr(z, v)
 
 
 def selection_figures(records: Iterable[dict]) -> list[Selection]:
@@ -153,7 +203,8 @@ def selection_summary(figures: list[Selection]) -> dict:
     as dicts and, per arm, the mean over the seeds that have each figure (None where none
     has)."""
     keys = ("differential", "standardized", "heritability", "response", "fed_share",
-            "speed_intake_corr", "intake_fitness_corr", "birthplace_corr")
+            "speed_intake_corr", "intake_fitness_corr", "birthplace_corr", "search_fed_corr",
+            "newborn_search_corr")
     mean: dict = {}
     for arm in dict.fromkeys(f.arm for f in figures):
         rows = [f for f in figures if f.arm == arm]
