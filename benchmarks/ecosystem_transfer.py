@@ -1,16 +1,26 @@
-"""Does the locomotion a newborn learns in school last? Speed of school-taught brains over
-the school's rollout length and over longer windows, in the same sandbox.
+"""Does the locomotion a newborn learns in school last, and does the newborn test measure it?
+Two schools and two newborn tests side by side on the same founders, in the same sandbox.
 
-The ``ecosystem_evolution`` world's robots move at 0.02-0.03 m/s (head positions every 15 s),
-while school reports 0.1-0.2 m/s; this measures where the difference comes from. For each of
+The ``ecosystem_evolution`` world's robots moved at 0.02-0.03 m/s (head positions every 15 s)
+while school reported 0.1-0.2 m/s; this measures where the difference came from. Each of
 ``--bodies`` genomes (random viable founders drawn as :class:`ecosystem.Ecosystem` draws them,
-without the organ bank's limits, from ``--seed``; or, with ``--run DIR``, the genomes of the last births of that run's seed 0
-evolution arm), the newborn is schooled exactly as in the world (the bundled
-``ecosystem_evolution`` config's school, physics and substeps, :func:`ecosystem.school.school_job`)
-and the taught brain is then rolled out alone on flat ground for each window of
-:data:`WINDOWS` s (:func:`ecosystem.sandbox.rollout`: net horizontal displacement of the head
-over the window / its length). Also recorded: the viability test's speed (the newborn speed)
-and the school's ``move`` fitness after learning.
+without the organ bank's limits, from ``--seed``; or, with ``--run DIR``, the genomes of the
+last births of that run's seed 0 evolution arm) is tested and schooled by both variants of
+:data:`VARIANTS`, with the bundled ``ecosystem_evolution`` config's physics and substeps:
+
+- ``from_build``: as the config was until the sandbox learnt to settle: every rollout and the
+  newborn test measured from the build pose (``settle = 0``), 3 school stages;
+- ``settled``: ``settle`` s of gait before each measured window, 2 stages of 0.8-s windows;
+- ``settled_long``: the same settling, one ``move`` stage of 3-s windows (about the same
+  simulated time a newborn as ``settled``).
+
+Per body and variant: the newborn test's speed; the taught brain's speed over each window of
+:data:`WINDOWS` s from the build pose (:func:`ecosystem.sandbox.rollout`: net horizontal
+displacement of the head over the window / its length); and the **sustained** speed of the
+untaught and of the taught brain, from 5 s to 15 s (``settle = 5``, ``seconds = 10``), which is
+how fast a robot crosses the world. Summary per variant: mean speeds, and the Spearman rank
+correlation of the newborn speed with the untaught brain's sustained speed (does the test
+rank bodies by how they walk?).
 
 Run: ``python benchmarks/ecosystem_transfer.py [--bodies 12] [--seed 0] [--run DIR]``;
 JSON to ``benchmarks/results/ecosystem_transfer.json``.
@@ -25,6 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import spearmanr
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -37,8 +48,25 @@ from experiments.kinds.ecosystem import to_settings  # noqa: E402
 from modules.genome import Genome  # noqa: E402
 from modules.operators import random_genome  # noqa: E402
 
-#: rollout windows of the taught brain, s (the first is the school's rollout length)
+#: rollout windows of the taught brain from the build pose, s
 WINDOWS = (0.8, 1.5, 5.0, 15.0)
+#: the sustained-speed window: from SUSTAINED[0] s to SUSTAINED[0] + SUSTAINED[1] s
+SUSTAINED = (5.0, 10.0)
+#: the two variants: overrides of the bundled config's school and viability tables
+VARIANTS = {
+    "from_build": {"school": {"settle": 0.0, "stages": ["move", "source", "mate"]},
+                   "viability": {"settle": 0.0}},
+    "settled": {},
+    "settled_long": {"school": {"stages": ["move"], "seconds": 3.0}},
+}
+
+
+def _settings(variant: str):
+    _, _, cfg = load("ecosystem_evolution")
+    d = cfg.model_dump(mode="json")
+    for table, over in VARIANTS[variant].items():
+        d[table].update(over)
+    return to_settings(type(cfg).model_validate(d))
 
 
 def _newborn_speed(g: Genome, s) -> tuple[bool, float]:
@@ -48,14 +76,19 @@ def _newborn_speed(g: Genome, s) -> tuple[bool, float]:
     return v.viable, v.speed
 
 
-def _founders(s, n: int, seed: int) -> list[tuple[Genome, float]]:
+def _sustained(g: Genome, s) -> float:
+    return rollout([g], SUSTAINED[1], substeps=s.substeps, physics=s.physics,
+                   settle=SUSTAINED[0])[0].speed
+
+
+def _founders(s, n: int, seed: int) -> list[Genome]:
     rng = np.random.default_rng(seed)
-    out: list[tuple[Genome, float]] = []
+    out: list[Genome] = []
     while len(out) < n:
         g = random_genome(rng, max_modules=s.max_modules, max_depth=s.max_depth, min_modules=2)
-        viable, speed = _newborn_speed(g, s)
+        viable, _ = _newborn_speed(g, s)
         if viable:
-            out.append((g, speed))
+            out.append(g)
     return out
 
 
@@ -69,6 +102,37 @@ def _from_run(run: Path, n: int) -> list[Genome]:
     return [Genome.from_json(b["genome"]) for b in births[-n:]]
 
 
+def _variant(genomes: list[Genome], s, raw_sustained: list[float]) -> dict:
+    school_cfg, physics = s.school.model_dump(mode="json"), s.physics.model_dump(mode="json")
+    rows = []
+    for k, g in enumerate(genomes):
+        newborn = _newborn_speed(g, s)[1]
+        taught, reports = school_job((g.to_json(None), school_cfg, 1000 + k, s.substeps,
+                                      physics))
+        speeds = [rollout([taught], w, substeps=s.substeps, physics=s.physics)[0].speed
+                  for w in WINDOWS]
+        move = next((r.after for r in reports if r.stage == "move"), None)
+        rows.append({"modules": g.num_modules, "newborn_speed": newborn, "move_after": move,
+                     "speed": dict(zip([str(w) for w in WINDOWS], speeds)),
+                     "sustained": _sustained(taught, s),
+                     "untaught_sustained": raw_sustained[k]})
+        print(f"  body {k}: {g.num_modules} modules, newborn {newborn:.3f}, school move "
+              f"{move:.3f}, sustained untaught {raw_sustained[k]:.3f} taught "
+              f"{rows[-1]['sustained']:.3f}", flush=True)
+    col = lambda key: np.array([r[key] for r in rows], dtype=float)  # noqa: E731
+    rho = spearmanr(col("newborn_speed"), col("untaught_sustained")).statistic
+    return {"school": school_cfg, "viability": s.viability.model_dump(mode="json"),
+            "bodies": rows,
+            "mean_speed": {str(w): float(np.mean([r["speed"][str(w)] for r in rows]))
+                           for w in WINDOWS},
+            "mean_newborn_speed": float(col("newborn_speed").mean()),
+            "mean_move_after": float(col("move_after").mean()),
+            "mean_sustained_untaught": float(col("untaught_sustained").mean()),
+            "mean_sustained_taught": float(col("sustained").mean()),
+            "median_sustained_taught": float(np.median(col("sustained"))),
+            "newborn_vs_sustained_spearman": float(rho)}
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bodies", type=int, default=12)
@@ -77,37 +141,23 @@ def main(argv=None) -> None:
                     help="take the genomes of this run's last births instead of founders")
     ap.add_argument("--no-write", action="store_true")
     a = ap.parse_args(argv)
-    _, _, cfg = load("ecosystem_evolution")
-    s = to_settings(cfg)
+    settings = {v: _settings(v) for v in VARIANTS}
+    base = settings["from_build"]
     t0 = time.process_time()
-    if a.run:
-        genomes = [(g, _newborn_speed(g, s)[1]) for g in _from_run(a.run, a.bodies)]
-    else:
-        genomes = _founders(s, a.bodies, a.seed)
-    school_cfg, physics = s.school.model_dump(mode="json"), s.physics.model_dump(mode="json")
-    rows = []
-    for k, (g, newborn) in enumerate(genomes):
-        taught, reports = school_job((g.to_json(None), school_cfg, 1000 + k, s.substeps,
-                                      physics))
-        speeds = [rollout([taught], w, substeps=s.substeps, physics=s.physics)[0].speed
-                  for w in WINDOWS]
-        move = next((r.after for r in reports if r.stage == "move"), None)
-        rows.append({"modules": g.num_modules, "newborn_speed": newborn, "move_after": move,
-                     "speed": dict(zip([str(w) for w in WINDOWS], speeds))})
-        print(f"body {k}: {g.num_modules} modules, newborn {newborn:.3f}, school move "
-              f"{move:.3f}, taught brain " + ", ".join(f"{w:g} s {v:.3f}"
-                                                       for w, v in zip(WINDOWS, speeds)), flush=True)
-    mean = {str(w): float(np.mean([r["speed"][str(w)] for r in rows])) for w in WINDOWS}
-    med = {str(w): float(np.median([r["speed"][str(w)] for r in rows])) for w in WINDOWS}
+    # founders drawn viable by the test from the build pose, the wider pool: the settled
+    # test also refuses bodies whose only motion is their fall
+    genomes = _from_run(a.run, a.bodies) if a.run else _founders(base, a.bodies, a.seed)
+    raw = [_sustained(g, base) for g in genomes]
     out = {"source": str(a.run) if a.run else f"founders of seed {a.seed}",
-           "school": s.school.model_dump(mode="json"), "substeps": s.substeps,
-           "physics": s.physics.model_dump(mode="json"), "windows_s": list(WINDOWS),
-           "bodies": rows, "mean_speed": mean, "median_speed": med,
-           "mean_newborn_speed": float(np.mean([r["newborn_speed"] for r in rows])),
-           "mean_move_after": float(np.mean([r["move_after"] for r in rows])),
-           "retained_15s_over_0_8s": mean["15.0"] / mean["0.8"] if mean["0.8"] > 0 else None,
-           "cpu_s": time.process_time() - t0}
-    print(json.dumps({k: v for k, v in out.items() if k not in ("bodies", "school", "physics")}))
+           "substeps": base.substeps, "physics": base.physics.model_dump(mode="json"),
+           "windows_s": list(WINDOWS), "sustained_s": list(SUSTAINED), "variants": {}}
+    for v, s in settings.items():
+        print(v, flush=True)
+        out["variants"][v] = _variant(genomes, s, raw)
+    out["cpu_s"] = time.process_time() - t0
+    print(json.dumps({v: {k: x for k, x in r.items() if k not in ("bodies", "school",
+                                                                   "viability")}
+                      for v, r in out["variants"].items()}, indent=1))
     if not a.no_write:
         print("wrote", write_results("ecosystem_transfer", out))
 
