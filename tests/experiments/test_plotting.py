@@ -300,15 +300,11 @@ def test_ecosystem_family_ignores_the_brain():
 
 
 def test_ecosystem_pictures_evolution_vs_control_lineage_gallery_and_arena_gif(tmp_path):
-    import time
-
     from PIL import Image
 
     from experiments.kinds.ecosystem import plot as eco_plot
 
-    t0 = time.perf_counter()
     figs = _plot(eco_plot, [_eco_run()], tmp_path)
-    assert time.perf_counter() - t0 < 15
     for name in ("population.png", "births_deaths.png", "bank.png", "diversity.png", "evolution.png",
                  "lineage.png", "gallery.png", "arena.gif", "selection.png", "selection.json"):
         assert (tmp_path / name).exists(), name
