@@ -111,6 +111,29 @@ detection, measured on 2026-12-19 (seeds 0-2 each, 2-core VM):
   births, 1.11x, world speed 0.035 m/s over 300-600 s, and its control 1.61x): 98 births,
   0.97x against the control's 0.93x (84 births), world speed 0.046 m/s with selection and
   0.035 m/s without, differential +0.04 sd. One seed of 600 s each: signs, not results.
+  The newborn test measured a fall (2026-12-24, ``benchmarks/ecosystem_transfer.py``): a
+  body is built in its rest pose and many topple, under gravity or in their gait's first
+  second; over the 1.5 s test from the build pose that reads as 0.1-0.24 m/s and ranks 12
+  founders by their speed from 5 to 15 s with Spearman 0.13. Since then the sandbox settles
+  (``viability.settle``, ``school.settle``, default 1.5 s of gait before the measured
+  window): Spearman 0.75. The hour-long run above used the config before this change
+  (its ``config.toml`` in the run directory). School does not teach a lasting gait, settled
+  or not, with 0.8 s or 3 s windows (taught brains cross ground at 0.037-0.046 m/s against
+  0.034 m/s untaught), so the bundled config keeps two stages (``move``, ``source``; ``mate``
+  taught 0.11 -> 0.13 m/s for a third of the cost). The new ``selection.json`` figures
+  (``search_fed_corr``, ``fed_by_search_speed``, ``newborn_search_corr``) show that moving
+  in the world does decide who eats among robots first seen beyond one feeding radius: on
+  the hour-long run's seeds 0-3, both arms, the fastest third of searchers fed 0.59-0.80 of
+  the time and the slowest third 0.13-0.27; but the old newborn test did not predict search
+  speed (r = -0.16 to 0.17), so selection could not reach it. Pilots on seed 1, 1200 s each
+  arm, against the run's first 1200 s of seed 1 (1.15x with selection, 1.18x in the
+  control): settled test and the school, evolution arm alone, stopped at 720 s (0.91x at
+  600 s, differential -0.27 sd); settled test and **no school** (``--set
+  'school.stages=[]'``): **1.52x against the control's 1.22x** (231 and 157 births), world
+  speed 0.023 then 0.038 m/s with selection and 0.023 then 0.026 m/s without, yet the
+  differential on newborn speed still -0.12 sd and newborn speed predicts search speed only
+  at r = 0.26 (the crowd, the walls and the range sensors' modulation are not in the
+  sandbox). One seed: the next hour-long experiment, not a result.
 """
 
 from experiments.kinds.ecosystem.plots import plot
