@@ -2,11 +2,11 @@
 slides 3.3: newborns learn "how to move, to find energy sources, to find mates ... before being
 released into the world"; EvoSphere feature 4, lifetime learning).
 
-Stages, in the order of ``school.stages`` (each may be left out):
-
 Every rollout runs the brain for ``school.settle`` s before its measured window of
 ``school.seconds`` s (:mod:`ecosystem.sandbox`), so that a stage rewards moving, not falling
 over from the build pose.
+
+Stages, in the order of ``school.stages`` (each may be left out):
 
 - ``move``: fitness = speed of the head over the window in any direction, m/s;
 - ``source``: a post like an energy source stands ``target_distance`` m ahead; fitness = how

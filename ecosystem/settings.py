@@ -127,7 +127,7 @@ class ViabilitySettings(_Table):
     child's speed in this test, with the brain it inherited and before school, is its
     *newborn speed* (the standard test of the evolution figures)."""
 
-    seconds: float = Field(1.5, gt=0, le=30.0, description="sandbox test length, s")
+    seconds: float = Field(1.5, gt=0, le=30.0, description="the test's measured window, s")
     settle: float = Field(1.5, ge=0, le=30.0, description="the brain runs this long before "
                           "the test's window starts, so a body's first fall is not its "
                           "speed, s")
