@@ -1,11 +1,11 @@
 """Does the locomotion a newborn learns in school last, and does the newborn test measure it?
-Two schools and two newborn tests side by side on the same founders, in the same sandbox.
+Three variants of school and newborn test side by side on the same founders, in the same sandbox.
 
 The ``ecosystem_evolution`` world's robots moved at 0.02-0.03 m/s (head positions every 15 s)
 while school reported 0.1-0.2 m/s; this measures where the difference came from. Each of
 ``--bodies`` genomes (random viable founders drawn as :class:`ecosystem.Ecosystem` draws them,
 without the organ bank's limits, from ``--seed``; or, with ``--run DIR``, the genomes of the
-last births of that run's seed 0 evolution arm) is tested and schooled by both variants of
+last births of that run's seed 0 evolution arm) is tested and schooled by each variant of
 :data:`VARIANTS`, with the bundled ``ecosystem_evolution`` config's physics and substeps:
 
 - ``from_build``: as the config was until the sandbox learnt to settle: every rollout and the
@@ -52,7 +52,7 @@ from modules.operators import random_genome  # noqa: E402
 WINDOWS = (0.8, 1.5, 5.0, 15.0)
 #: the sustained-speed window: from SUSTAINED[0] s to SUSTAINED[0] + SUSTAINED[1] s
 SUSTAINED = (5.0, 10.0)
-#: the two variants: overrides of the bundled config's school and viability tables
+#: the variants: overrides of the bundled config's school and viability tables
 VARIANTS = {
     "from_build": {"school": {"settle": 0.0, "stages": ["move", "source", "mate"]},
                    "viability": {"settle": 0.0}},

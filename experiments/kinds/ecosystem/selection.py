@@ -122,14 +122,13 @@ def _one(seed: int, arm: str, rs: list[dict]) -> Selection:
     resp = h2 * diff if h2 is not None and diff is not None else None
 
     arena = next((r for r in rs if r.get("event") == "arena"), None)
-    first: dict[int, tuple[float, float]] = {}
     track: dict[int, list[tuple[float, float, float]]] = defaultdict(list)
     for r in rs:
         if r.get("event") == "positions":
             t = float(r.get("sim_s", r.get("tick", 0)))
             for rid, x, y, *_ in r.get("robots", []):
-                first.setdefault(int(rid), (float(x), float(y)))
                 track[int(rid)].append((t, float(x), float(y)))
+    first = {i: (tr[0][1], tr[0][2]) for i, tr in track.items()}
     bp, fed, counts = None, [], []
     search: tuple = (0, None, [], None)
     if arena is not None and arena.get("sources") and arena.get("source_radius"):
